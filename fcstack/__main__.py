@@ -1,0 +1,3 @@
+from fcstack.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,114 @@
+"""Attitude loop: quaternion outer loop (eqs. 18-37) and body-rate inner loop (eqs. 38-42)."""
+
+from __future__ import annotations
+
+from fcstack.control.diff import Differentiator
+from fcstack.params import LoopGains, Vehicle
+from fcstack.quat import rates_from_quat_derivative
+from fcstack.types import Quat, Vec3
+
+
+class AttitudeOuter:
+    """beta_nom, beta_com -> omega_com = omega_nom + omega_ctrl.
+
+    omega_nom inverts eq. 18 (eq. 19) on the pseudo-differentiated nominal quaternion. The feedback is
+    tau_ctrl = -K_p3 beta_err - K_I3 int beta_err with the time-varying gains of eqs. 35-36, of which rows
+    2-4 are omega_ctrl (tau = (0, omega)). The gains are applied factored: K_p3 e = H^-1 (A322 e +
+    diag(0, alpha_2) e) and K_I3 i = H^-1 diag(0, alpha_1) i, with H^-1 = 2 Q^T.
+
+    Double cover: the command is put in the hemisphere of the nominal quaternion the gains are built
+    from, and the sensed quaternion in the hemisphere of the command, before differencing. Flipping only
+    the command against unflipped gains would turn the feedback positive.
+    """
+
+    def __init__(self, gains: LoopGains, diff_wn: float, diff_zeta: float, dt_s: float):
+        self.a1, self.a2, self.dt = gains.alpha1, gains.alpha2, dt_s
+        self.diff = Differentiator(4, diff_wn, diff_zeta, dt_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self.diff.reset()
+        self.err = [0.0, 0.0, 0.0, 0.0]
+        self.integ = [0.0, 0.0, 0.0, 0.0]
+        self.q_com: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.omega_nom: Vec3 = (0.0, 0.0, 0.0)
+        self.omega_com: Vec3 = (0.0, 0.0, 0.0)
+
+    def step(self, q_sen: Quat, q_com: Quat, q_nom: Quat, integrate: bool) -> Vec3:
+        a, b, c, d = q_nom
+        if a * q_com[0] + b * q_com[1] + c * q_com[2] + d * q_com[3] < 0.0:
+            q_com = (-q_com[0], -q_com[1], -q_com[2], -q_com[3])
+        if q_sen[0] * q_com[0] + q_sen[1] * q_com[1] + q_sen[2] * q_com[2] + q_sen[3] * q_com[3] < 0.0:
+            q_sen = (-q_sen[0], -q_sen[1], -q_sen[2], -q_sen[3])
+        self.q_com = q_com
+        q_dot = self.diff.step(q_nom)
+        p, q, r = rates_from_quat_derivative(q_nom, q_dot)
+        err, integ, dt = self.err, self.integ, self.dt
+        for i in range(4):
+            err[i] = q_sen[i] - q_com[i]
+            if integrate:
+                integ[i] += err[i] * dt
+        e0, e1, e2, e3 = err
+        a1, a2 = self.a1, self.a2
+        # y = (A322 - A_cl32) e - A_cl31 int e; then omega_ctrl = -(rows 2-4 of 2 Q^T y)
+        y0 = 0.5 * (-p * e1 - q * e2 - r * e3)
+        y1 = 0.5 * (p * e0 + r * e2 - q * e3) + a2[0] * e1 + a1[0] * integ[1]
+        y2 = 0.5 * (q * e0 - r * e1 + p * e3) + a2[1] * e2 + a1[1] * integ[2]
+        y3 = 0.5 * (r * e0 + q * e1 - p * e2) + a2[2] * e3 + a1[2] * integ[3]
+        self.omega_nom = (p, q, r)
+        self.omega_com = (
+            p - 2.0 * (-b * y0 + a * y1 + d * y2 - c * y3),
+            q - 2.0 * (-c * y0 - d * y1 + a * y2 + b * y3),
+            r - 2.0 * (-d * y0 + c * y1 - b * y2 + a * y3),
+        )
+        return self.omega_com
+
+
+class AttitudeInner:
+    """omega_in -> M_com = M_nom + M_ctrl (eqs. 38-42) for a general inertia with J_xz.
+
+    M_nom = J omega_in' + omega_in x J omega_in; M_ctrl = -K_p4 omega_err - K_I4 int omega_err with
+    K_p4 = [J omega]x - [omega]x J + J diag(alpha_2) and K_I4 = J diag(alpha_1), at omega_in.
+    omega_in is the outer loop's command (improved) or nominal rate (traditional); the error is always
+    against the command.
+    """
+
+    def __init__(self, vehicle: Vehicle, gains: LoopGains, diff_wn: float, diff_zeta: float, dt_s: float):
+        self.j = (vehicle.jxx, vehicle.jyy, vehicle.jzz, vehicle.jxz)
+        self.a1, self.a2, self.dt = gains.alpha1, gains.alpha2, dt_s
+        self.diff = Differentiator(3, diff_wn, diff_zeta, dt_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self.diff.reset()
+        self.err = [0.0, 0.0, 0.0]
+        self.integ = [0.0, 0.0, 0.0]
+        self.m_nom: Vec3 = (0.0, 0.0, 0.0)
+        self.m_com: Vec3 = (0.0, 0.0, 0.0)
+
+    def step(self, omega_sen: Vec3, omega_com: Vec3, omega_in: Vec3, integrate: bool) -> Vec3:
+        jxx, jyy, jzz, jxz = self.j
+        p, q, r = omega_in
+        dp, dq, dr = self.diff.step(omega_in)
+        err, integ, dt = self.err, self.integ, self.dt
+        for i in range(3):
+            err[i] = omega_sen[i] - omega_com[i]
+            if integrate:
+                integ[i] += err[i] * dt
+        # J omega and J omega_dot with J = [[jxx,0,-jxz],[0,jyy,0],[-jxz,0,jzz]]
+        hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
+        mx = jxx * dp - jxz * dr + (q * hz - r * hy)
+        my = jyy * dq + (r * hx - p * hz)
+        mz = jzz * dr - jxz * dp + (p * hy - q * hx)
+        self.m_nom = (mx, my, mz)
+        ex, ey, ez = err
+        a1, a2 = self.a1, self.a2
+        # K_p4 e = [h]x e - omega x (J e) + J (alpha_2 . e)
+        jex, jey, jez = jxx * ex - jxz * ez, jyy * ey, jzz * ez - jxz * ex
+        sx, sy, sz = a2[0] * ex, a2[1] * ey, a2[2] * ez
+        ix, iy, iz = a1[0] * integ[0], a1[1] * integ[1], a1[2] * integ[2]
+        kx = (hy * ez - hz * ey) - (q * jez - r * jey) + jxx * sx - jxz * sz + jxx * ix - jxz * iz
+        ky = (hz * ex - hx * ez) - (r * jex - p * jez) + jyy * sy + jyy * iy
+        kz = (hx * ey - hy * ex) - (p * jey - q * jex) + jzz * sz - jxz * sx + jzz * iz - jxz * ix
+        self.m_com = (mx - kx, my - ky, mz - kz)
+        return self.m_com

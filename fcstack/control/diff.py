@@ -1,0 +1,71 @@
+"""The second-order pseudo-differentiator of eq. 20, discretized exactly for the control period.
+
+G_d(s) = wn^2 s / (s^2 + 2 zeta wn s + wn^2). Its state (x1, x2) is a filtered copy of the input and
+its derivative. The input is taken as piecewise linear between samples (first-order hold), and the
+state update is the exact solution of the linear ODE over one period, so the discretization adds no
+error of its own: unlike forward Euler it is stable for any wn T and has no extra sample of lag.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+
+def _foh_coefficients(wn: float, zeta: float, dt: float) -> tuple[float, ...]:
+    a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
+    b = np.array([0.0, wn * wn])
+    # Augmented state (x1, x2, u, u_dot) with u_dot constant over the period.
+    m = np.zeros((4, 4))
+    m[:2, :2] = a
+    m[:2, 2] = b
+    m[2, 3] = 1.0
+    e = expm(m * dt)
+    phi = e[:2, :2]
+    g0 = e[:2, 2] - e[:2, 3] / dt  # weight of the previous input
+    g1 = e[:2, 3] / dt  # weight of the new input
+    # Plain floats: numpy scalars would slow every multiplication in the hot loop.
+    return tuple(float(x) for x in (phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1], g0[0], g0[1], g1[0], g1[1]))
+
+
+class Differentiator:
+    """n independent channels of eq. 20. ``step(u)`` returns the derivative estimates (a list, reused)."""
+
+    __slots__ = ("n", "_c", "_x1", "_x2", "_u", "_started")
+
+    def __init__(self, n: int, wn_rad_s: float, zeta: float, dt_s: float):
+        self.n = n
+        self._c = _foh_coefficients(wn_rad_s, zeta, dt_s)
+        self._x1 = [0.0] * n
+        self._x2 = [0.0] * n
+        self._u = [0.0] * n
+        self._started = False
+
+    def reset(self) -> None:
+        self._started = False
+
+    def start(self, u, u_dot=None) -> None:
+        """Start at rest on u (or with the known derivative u_dot), so that t = 0 gives no kick."""
+        for i in range(self.n):
+            self._x1[i] = u[i]
+            self._x2[i] = 0.0 if u_dot is None else u_dot[i]
+            self._u[i] = u[i]
+        self._started = True
+
+    def step(self, u) -> list[float]:
+        if not self._started:
+            self.start(u)
+            return self._x2
+        p00, p01, p10, p11, g00, g01, g10, g11 = self._c
+        x1, x2, up = self._x1, self._x2, self._u
+        for i in range(self.n):
+            a, b, u0, u1 = x1[i], x2[i], up[i], u[i]
+            x1[i] = p00 * a + p01 * b + g00 * u0 + g10 * u1
+            x2[i] = p10 * a + p11 * b + g01 * u0 + g11 * u1
+            up[i] = u1
+        return x2
+
+    @property
+    def value(self) -> list[float]:
+        """The filtered input x1."""
+        return self._x1

@@ -1,0 +1,124 @@
+"""The six-DOF TLC cascade (Fig. 3): ``step(nav, reference, t) -> motor speeds``, no I/O, no clock.
+
+Position outer -> position inner -> position allocation -> attitude outer -> attitude inner -> motor
+allocation. Structure "improved" feeds each inner loop's inversion with the outer loop's command
+(nominal + correction); "traditional" feeds it the nominal value, and then the position allocation
+is run twice: on the nominal force (the attitude loop's nominal) and on the commanded force (its
+command). Integrators hold while the previous command saturated a motor (no wind-up).
+"""
+
+from __future__ import annotations
+
+from fcstack.control.attitude import AttitudeInner, AttitudeOuter
+from fcstack.control.euler import EulerAttitudeOuter
+from fcstack.control.motors import MotorAllocation
+from fcstack.control.position import PositionAllocation, PositionInner, PositionOuter
+from fcstack.params import Gains, Vehicle
+from fcstack.quat import quat_from_euler, same_hemisphere
+from fcstack.types import NavSample, Quat, Reference
+
+
+class TlcController:
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        gains: Gains,
+        control_hz: int,
+        mode: str = "position",
+        attitude_law: str = "quaternion",
+        structure: str | None = None,
+    ):
+        if mode not in ("position", "attitude"):
+            raise ValueError(f"mode must be position or attitude, not {mode!r}")
+        if attitude_law not in ("quaternion", "euler"):
+            raise ValueError(f"attitude_law must be quaternion or euler, not {attitude_law!r}")
+        dt = 1.0 / control_hz
+        self.vehicle, self.gains, self.dt = vehicle, gains, dt
+        self.mode, self.attitude_law = mode, attitude_law
+        self.structure = structure or gains.structure
+        if self.structure not in ("improved", "traditional"):
+            raise ValueError(f"structure must be improved or traditional, not {self.structure!r}")
+        self.improved = self.structure == "improved"
+        g, z = gains, gains.diff_zeta
+        self.pos_outer = PositionOuter(g.position_outer, g.diff_position_wn, z, dt)
+        self.pos_inner = PositionInner(vehicle, g.position_inner, g.diff_velocity_wn, z, dt)
+        self.alloc_com = PositionAllocation(vehicle, g.heading_min_speed_m_s)
+        self.alloc_nom = PositionAllocation(vehicle, g.heading_min_speed_m_s)
+        self.att_outer = AttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt)
+        self.euler_outer = EulerAttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt)
+        self.att_inner = AttitudeInner(vehicle, g.attitude_inner, g.diff_rate_wn, z, dt)
+        self.motors = MotorAllocation(vehicle)
+        self.reset()
+
+    def reset(self) -> None:
+        for loop in (self.pos_outer, self.pos_inner, self.alloc_com, self.alloc_nom, self.att_outer,
+                     self.euler_outer, self.att_inner, self.motors):
+            loop.reset()
+        self.q_com: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.q_nom: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.thrust_n = 0.0
+        self.t_s = 0.0
+        hover = self.vehicle.hover_omega_rad_s
+        self.last_rad_s: tuple[float, float, float, float] = (hover, hover, hover, hover)
+        self.steps = 0
+
+    def step(self, nav: NavSample, ref: Reference, t_s: float) -> tuple[float, float, float, float]:
+        """Motor speed command Omega_1..4 (rad/s) answering one navigation sample."""
+        integrate = not self.motors.saturated
+        if self.mode == "position":
+            po = self.pos_outer
+            v_analytic = ref.vel_ned_m_s if self.gains.analytic_reference_derivatives else None
+            v_com = po.step(nav.pos_ned_m, ref.pos_ned_m, v_analytic, integrate)
+            v_nom = po.v_nom
+            f_com = self.pos_inner.step(nav.vel_ned_m_s, v_com, v_com if self.improved else v_nom, integrate)
+            q_com, thrust = self.alloc_com.step(f_com, v_com, v_nom, ref.yaw_rad)
+            if self.improved:
+                q_nom = q_com
+            else:
+                q_nom, _ = self.alloc_nom.step(self.pos_inner.f_nom, v_nom, v_nom, ref.yaw_rad)
+        else:
+            q_com = same_hemisphere(quat_from_euler(*ref.euler_rad), self.q_com) if self.steps else (
+                quat_from_euler(*ref.euler_rad))
+            q_nom, thrust = q_com, ref.thrust_n
+        self.q_com, self.q_nom, self.thrust_n, self.t_s = q_com, q_nom, thrust, t_s
+        if self.attitude_law == "quaternion":
+            outer = self.att_outer
+            omega_com = outer.step(nav.q_body_to_ned, q_com, q_nom, integrate)
+        else:
+            outer = self.euler_outer
+            omega_com = outer.step(nav.q_body_to_ned, ref.euler_rad, integrate)
+        omega_in = omega_com if self.improved else outer.omega_nom
+        m_com = self.att_inner.step(nav.omega_body_rad_s, omega_com, omega_in, integrate)
+        out = self.motors.allocate(m_com, thrust, nav.omega_body_rad_s, self.last_rad_s)
+        self.last_rad_s = cmd = (out[0], out[1], out[2], out[3])
+        self.steps += 1
+        return cmd
+
+    def telemetry(self) -> dict:
+        """The sub-loops' nominal, commanded, error and integrator values of the last step (for logs)."""
+        po, pi, ao, ai = self.pos_outer, self.pos_inner, self.att_outer, self.att_inner
+        outer = ao if self.attitude_law == "quaternion" else self.euler_outer
+        return {
+            "t_s": self.t_s,
+            "pos_err_m": list(po.err),
+            "pos_int_m_s": list(po.integ),
+            "vel_nom_m_s": list(po.v_nom),
+            "vel_com_m_s": list(po.v_com),
+            "vel_err_m_s": list(pi.err),
+            "vel_int_m": list(pi.integ),
+            "force_nom_n": list(pi.f_nom),
+            "force_com_n": list(pi.f_com),
+            "q_nom": list(self.q_nom),
+            "q_com": list(self.q_com),
+            "thrust_com_n": self.thrust_n,
+            "att_err": list(outer.err),
+            "att_int": list(outer.integ),
+            "omega_nom_rad_s": list(outer.omega_nom),
+            "omega_com_rad_s": list(outer.omega_com),
+            "omega_err_rad_s": list(ai.err),
+            "omega_int_rad": list(ai.integ),
+            "moment_nom_n_m": list(ai.m_nom),
+            "moment_com_n_m": list(ai.m_com),
+            "motor_cmd_rad_s": list(self.last_rad_s),
+            "saturated": self.motors.saturated,
+        }

@@ -1,0 +1,52 @@
+"""Values that cross module boundaries: a navigation sample in, a motor command out.
+
+Conventions everywhere: earth frame NED, body frame FRD, SI units, radians; quaternions scalar first,
+Hamilton product, rotating body vectors into NED (``q_body_to_ned``); motors 1..4 are the columns of
+the paper's eq. 10 allocation matrix (index 0..3 here and on the wire).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+Vec4 = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class NavSample:
+    """One navigation sample: the pair of ATTITUDE_QUATERNION and LOCAL_POSITION_NED with one stamp.
+
+    ``time_boot_ms`` is when the sample was taken and sent; a sensor delay shows in the content.
+    """
+
+    time_boot_ms: int
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    q_body_to_ned: Quat
+    omega_body_rad_s: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class MotorCommand:
+    """Commanded rotor speeds Omega_1..Omega_4 in rad/s, answering the sample stamped ``time_boot_ms``."""
+
+    time_boot_ms: int
+    omega_rad_s: Vec4
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """What the vehicle should do at one instant.
+
+    Position mode: ``pos_ned_m`` (the nominal path P_nom), ``vel_ned_m_s`` (its analytic derivative,
+    used for error figures and, when enabled, as v_nom), ``yaw_rad`` (None: face the direction of
+    travel, eq. 60). Attitude mode: ``euler_rad`` (roll, pitch, yaw) and a constant ``thrust_n``.
+    """
+
+    pos_ned_m: Vec3 = (0.0, 0.0, 0.0)
+    vel_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    yaw_rad: float | None = None
+    euler_rad: Vec3 | None = None
+    thrust_n: float = 0.0

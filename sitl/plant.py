@@ -1,0 +1,101 @@
+"""The quadrotor plant of eqs. 4-13 with second-order motors: ``step(state, command, dt) -> state``.
+
+State (21 floats, the layout of the shared test vectors): 0-2 position NED (m), 3-5 velocity NED (m/s),
+6-9 quaternion body to NED (a, b, c, d), 10-12 body rates p, q, r (rad/s), 13-16 rotor speeds Omega_1..4
+(rad/s), 17-20 their rates (rad/s^2). Pure: no I/O, no clock, never imports the controller.
+
+Gyroscopic sign: M = M_a + M_G + M_ext with M_G of eq. 11, the physical sign for the spin directions
+implied by eq. 10's yaw row (eq. 12 prints M_a - M_G). See fcstack.control.motors.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fcstack.params import Vehicle
+
+STATE_SIZE = 21
+
+
+class Plant:
+    def __init__(self, vehicle: Vehicle):
+        v = vehicle
+        self.v = v
+        self.m, self.g, self.cdv = v.mass_kg, v.gravity_m_s2, v.cdv
+        self.k = math.sqrt(2.0) / 4.0 * v.diagonal_m * v.kt
+        self.kt, self.kd, self.jr = v.kt, v.kd, v.rotor_inertia_kg_m2
+        self.omega_max = v.omega_max_rad_s
+        self.wn2 = v.motor_wn_rad_s ** 2
+        self.two_zw = 2.0 * v.motor_zeta * v.motor_wn_rad_s
+        jxx, jyy, jzz, jxz = v.jxx, v.jyy, v.jzz, v.jxz
+        self.j = (jxx, jyy, jzz, jxz)
+        det = jxx * jzz - jxz * jxz  # inverse of [[jxx,0,-jxz],[0,jyy,0],[-jxz,0,jzz]]
+        self.jinv = (jzz / det, 1.0 / jyy, jxx / det, jxz / det)
+
+    def derivative(self, x, cmd, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
+        vx, vy, vz = x[3], x[4], x[5]
+        a, b, c, d = x[6], x[7], x[8], x[9]
+        p, q, r = x[10], x[11], x[12]
+        om = self.omega_max
+        o1, o2, o3, o4 = (min(max(x[i], 0.0), om) for i in (13, 14, 15, 16))
+        w1, w2, w3, w4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
+        k = self.k
+        thrust = self.kt * (w1 + w2 + w3 + w4)
+        s = -o1 + o2 - o3 + o4
+        jr = self.jr
+        mx = k * (-w1 - w2 + w3 + w4) + jr * s * q + m_ext[0]
+        my = k * (w1 - w2 - w3 + w4) - jr * s * p + m_ext[1]
+        mz = self.kd * (-w1 + w2 - w3 + w4) + m_ext[2]
+        # F = R (0, 0, -T) + m g e_z - C v|v| + F_ext: only R's third column is needed
+        cdv, m = self.cdv, self.m
+        fx = -thrust * 2.0 * (b * d + a * c) - cdv * vx * abs(vx) + f_ext[0]
+        fy = -thrust * 2.0 * (c * d - a * b) - cdv * vy * abs(vy) + f_ext[1]
+        fz = -thrust * (a * a - b * b - c * c + d * d) + m * self.g - cdv * vz * abs(vz) + f_ext[2]
+        jxx, jyy, jzz, jxz = self.j
+        hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
+        tx = mx - (q * hz - r * hy)
+        ty = my - (r * hx - p * hz)
+        tz = mz - (p * hy - q * hx)
+        ixx, iyy, izz, ixz = self.jinv
+        wn2, tzw = self.wn2, self.two_zw
+        return [
+            vx, vy, vz,
+            fx / m, fy / m, fz / m,
+            0.5 * (-b * p - c * q - d * r),
+            0.5 * (a * p - d * q + c * r),
+            0.5 * (d * p + a * q - b * r),
+            0.5 * (-c * p + b * q + a * r),
+            ixx * tx + ixz * tz, iyy * ty, ixz * tx + izz * tz,
+            x[17], x[18], x[19], x[20],
+            wn2 * (cmd[0] - x[13]) - tzw * x[17],
+            wn2 * (cmd[1] - x[14]) - tzw * x[18],
+            wn2 * (cmd[2] - x[15]) - tzw * x[19],
+            wn2 * (cmd[3] - x[16]) - tzw * x[20],
+        ]
+
+    def step(self, x, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
+        """One RK4 step with the command and disturbances held; quaternion renormalized, rotors limited."""
+        f = self.derivative
+        k1 = f(x, cmd, f_ext, m_ext)
+        h = 0.5 * dt
+        k2 = f([x[i] + h * k1[i] for i in range(21)], cmd, f_ext, m_ext)
+        k3 = f([x[i] + h * k2[i] for i in range(21)], cmd, f_ext, m_ext)
+        k4 = f([x[i] + dt * k3[i] for i in range(21)], cmd, f_ext, m_ext)
+        s = dt / 6.0
+        y = [x[i] + s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(21)]
+        n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+        y[6] /= n
+        y[7] /= n
+        y[8] /= n
+        y[9] /= n
+        om = self.omega_max
+        for i in range(13, 17):
+            if y[i] < 0.0:
+                y[i] = 0.0
+                if y[i + 4] < 0.0:
+                    y[i + 4] = 0.0
+            elif y[i] > om:
+                y[i] = om
+                if y[i + 4] > 0.0:
+                    y[i + 4] = 0.0
+        return y

@@ -1,0 +1,77 @@
+"""The simulated world behind the board: plant, disturbance pulses and the navigation unit.
+
+``advance(command)`` runs one control period of physics (fixed-step RK4 at the physics rate, the
+command held: zero-order hold); ``sample()`` is the navigation sample for the current tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fcstack.params import Scenario, Vehicle
+from fcstack.quat import quat_from_euler
+from fcstack.types import NavSample
+from sitl.plant import Plant
+from sitl.sensors import NavSensor
+
+
+def initial_state(vehicle: Vehicle, scenario: Scenario) -> list[float]:
+    q = quat_from_euler(*scenario.init_euler_rad)
+    if scenario.init_motors == "hover":
+        om = vehicle.hover_omega_rad_s
+    elif scenario.init_motors == "thrust":
+        om = math.sqrt(scenario.trajectory.params["thrust_n"] / (4.0 * vehicle.kt))
+    else:
+        om = 0.0
+    return [*scenario.init_pos_ned_m, *scenario.init_vel_ned_m_s, *q, *scenario.init_omega_body_rad_s,
+            om, om, om, om, 0.0, 0.0, 0.0, 0.0]
+
+
+class World:
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, boot_ms: int = 0):
+        self.plant = Plant(vehicle)
+        self.scenario = scenario
+        self.state = initial_state(vehicle, scenario)
+        self.sensor = NavSensor(scenario, self.state)
+        self.period_ms = 1000 // scenario.control_hz
+        self.substeps = scenario.substeps
+        self.dt_phys = 1.0 / scenario.physics_hz
+        self.boot_ms = boot_ms
+        self.tick = 0
+        self.pulses = [(p.kind == "force_earth", p.value, p.start_s, p.start_s + p.duration_s)
+                       for p in scenario.pulses]
+
+    @property
+    def t_s(self) -> float:
+        return self.tick * self.period_ms / 1000.0
+
+    @property
+    def time_boot_ms(self) -> int:
+        return self.boot_ms + self.tick * self.period_ms
+
+    def _external(self, t: float):
+        f = [0.0, 0.0, 0.0]
+        m = [0.0, 0.0, 0.0]
+        for is_force, value, t0, t1 in self.pulses:
+            if t0 <= t < t1:
+                tgt = f if is_force else m
+                for i in range(3):
+                    tgt[i] += value[i]
+        return f, m
+
+    def advance(self, omega_cmd_rad_s) -> None:
+        x, plant, dt = self.state, self.plant, self.dt_phys
+        t0 = self.t_s
+        for k in range(self.substeps):
+            f, m = self._external(t0 + k * dt) if self.pulses else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            x = plant.step(x, omega_cmd_rad_s, dt, f, m)
+        self.state = x
+        self.tick += 1
+        self.sensor.record(x)
+
+    def sample(self) -> NavSample:
+        pos, vel, q, w = self.sensor.measure()
+        return NavSample(self.time_boot_ms, pos, vel, q, w)
+
+    def finite(self) -> bool:
+        return all(math.isfinite(v) for v in self.state)
