@@ -26,12 +26,15 @@ def f32(x: float) -> float:
 
 
 def wire_sample(s: NavSample) -> NavSample:
-    """The sample as it arrives after a MAVLink round trip (every field float32)."""
+    """The sample as the companion sees it after the wire: float32 fields, the quaternion renormalized
+    with the same arithmetic as ``NavAssembler``."""
+    q0, q1, q2, q3 = (f32(v) for v in s.q_body_to_ned)
+    n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
     return NavSample(
         s.time_boot_ms,
         tuple(f32(v) for v in s.pos_ned_m),
         tuple(f32(v) for v in s.vel_ned_m_s),
-        tuple(f32(v) for v in s.q_body_to_ned),
+        (q0 / n, q1 / n, q2 / n, q3 / n),
         tuple(f32(v) for v in s.omega_body_rad_s),
     )
 
@@ -89,7 +92,8 @@ def run_scenario(
         t = world.t_s
         ref = reference(t)
         nav = wire_sample(world.sample())
-        cmd = ctrl.step(nav, ref, t)
+        # The command crosses the wire as float32, and the plant is driven by what arrives.
+        cmd = tuple(f32(c) for c in ctrl.step(nav, ref, t))
         x = world.state
         q_true = (x[6], x[7], x[8], x[9])
         q_com = ctrl.q_com if ref.euler_rad is None else quat_from_euler(*ref.euler_rad)

@@ -1,0 +1,99 @@
+"""``fcstack sitl``, ``fly``, ``demo``, ``bench`` and the log commands: argument parsing and wiring."""
+
+from __future__ import annotations
+
+import signal
+
+DEFAULT_PORT = 14560
+
+
+def add_parsers(sub, add_config, add_log) -> None:
+    p = sub.add_parser("sitl", help="run the bundled plant as a MAVLink board/SITL",
+                       description="The bundled quadrotor plant, playing the flight-controller board and the "
+                       "navigation unit over MAVLink (PROTOCOL.md). It streams navigation samples, applies motor "
+                       "commands, runs its watchdog and prints a summary at the end.")
+    p.add_argument("--listen", default=f"udpin:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
+                   help="connection to serve (default: %(default)s; port 0 picks a free one)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="advance the physics only when the answer to each sample arrives (repeatable, faster "
+                   "than real time)")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated seconds to run (default: the scenario's)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
+    p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
+    add_config(p)
+    add_log(p)
+
+    p = sub.add_parser("fly", help="fly a trajectory with the TLC controller over MAVLink",
+                       description="The companion stack: heartbeats, arms, runs the TLC cascade on each "
+                       "navigation sample and answers it with ACTUATOR_OUTPUT_STATUS, disarms at the end and "
+                       "prints a summary. Connection strings follow pymavlink/MAVProxy: udpout:HOST:PORT, "
+                       "udpin:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB0,921600.")
+    p.add_argument("--connect", default=f"udpout:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
+                   help="link to the board or SITL (default: %(default)s)")
+    p.add_argument("--trajectory", default="hover", metavar="hover|spiral|FILE",
+                   help="hover: hold the origin; spiral: Case B's path from the first sample after the arm; "
+                   "or a TOML file with a [trajectory] table (default: %(default)s)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="flight time after the arm (default: 100 s for the spiral, 20 s otherwise)")
+    p.add_argument("--rate", type=int, default=250, metavar="HZ",
+                   help="control rate, must match the board's sample rate (default: %(default)s)")
+    p.add_argument("--structure", choices=("improved", "traditional"), help="override the gains file's structure")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="lockstep", action="store_const", const=True,
+                      help="use the lockstep watchdog rule (default: as the board's heartbeat says)")
+    mode.add_argument("--real-time", dest="lockstep", action="store_const", const=False,
+                      help="use the real-time watchdog rule whatever the board says")
+    p.add_argument("--wait", type=float, default=60.0, metavar="S",
+                   help="how long to wait for the board's heartbeat before giving up (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
+    add_config(p, scenario=False)
+    add_log(p)
+
+    p = sub.add_parser("demo", help="the main job: a Case B spiral flown over MAVLink against the SITL",
+                       description="Starts `fcstack sitl` in lockstep on a free loopback port, flies the Case B "
+                       "spiral with `fcstack fly` over MAVLink, prints the tracking summary, and writes the "
+                       "flight logs and plots to a folder it names.")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: ./flights/demo-<time>)")
+    p.add_argument("--scenario", default="case-b", metavar="NAME|FILE", help="SITL scenario (default: %(default)s)")
+    p.add_argument("--duration", type=float, metavar="S", help="flight time (default: the scenario's)")
+    p.add_argument("--real-time", action="store_true", help="run the SITL in real time instead of lockstep")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+    from firmware_bridge.emulator import add_parser as add_board_parser
+
+    add_board_parser(sub, add_config, add_log)
+
+    p = sub.add_parser("bench", help="measure controller, codec, loop latency and lockstep speed",
+                       description="Benchmarks: controller step, MAVLink encode/decode, UDP loopback latency, "
+                       "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+
+
+def dispatch(args) -> int:
+    from fcstack.runtime import flight
+
+    handler = {"sitl": flight.cmd_sitl, "fly": flight.cmd_fly, "demo": flight.cmd_demo}.get(args.command)
+    if handler is not None:
+        return handler(args)
+    if args.command == "board":
+        from firmware_bridge.emulator import cmd_board
+
+        return cmd_board(args)
+    if args.command == "bench":
+        from fcstack.bench import cmd_bench
+
+        return cmd_bench(args)
+    raise SystemExit(f"unknown command {args.command}")
+
+
+def install_signal_handlers() -> None:
+    """SIGTERM behaves like Ctrl-C, so every stop closes the log and disarms."""
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _term)

@@ -1,0 +1,278 @@
+"""Wiring of ``fcstack sitl``, ``fcstack fly`` and ``fcstack demo``: files, links, logs, the loop, summaries."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fcstack.cli import UsageError, print_json
+from fcstack.control.tlc import TlcController
+from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.link.errors import LinkClosed, LinkError
+from fcstack.link.signing import MavlinkSigning, load_key
+from fcstack.link.transport import open_link
+from fcstack.params import load_gains, load_scenario, load_trajectory, load_vehicle
+from fcstack.runtime.commands import install_signal_handlers
+from fcstack.runtime.companion import Companion
+from fcstack.runtime.loop import LoopStats, run, timing_summary
+from fcstack.trajectory import make_reference
+from sitl.board import BoardCore
+
+
+def _signing(path):
+    if not path:
+        return None
+    try:
+        return MavlinkSigning(load_key(path))
+    except (OSError, ValueError, LinkError) as e:
+        raise UsageError(f"--signing-key {path}: {e}") from None
+
+
+def _open(conn: str):
+    try:
+        return open_link(conn)
+    except LinkError as e:
+        raise UsageError(str(e)) from None
+
+
+def _log(args, kind, config, attachments, lockstep):
+    if getattr(args, "no_log", False):
+        return None
+    from fcstack.logs import LogError
+    from fcstack.runtime.record import open_log
+
+    try:
+        return open_log(args.log, kind, config, attachments, lockstep)
+    except LogError as e:
+        raise UsageError(str(e)) from None
+
+
+def _fmt(x) -> str:
+    if isinstance(x, float):
+        return f"{x:.4g}" if math.isfinite(x) else str(x)
+    return str(x)
+
+
+def format_summary(title: str, d: dict, indent: str = "  ") -> str:
+    lines = [title] if title else []
+    for k, v in d.items():
+        if k == "events":
+            lines.append(f"{indent}events:")
+            lines += [f"{indent}  [{e.get('t_wall_s', 0):8.3f} s] {e['kind']}: {e['text']}" for e in v]
+        elif isinstance(v, dict):
+            inner = ", ".join(f"{a}={_fmt(b)}" for a, b in v.items() if not isinstance(b, dict | list))
+            lines.append(f"{indent}{k}: {inner}")
+        else:
+            lines.append(f"{indent}{k}: {_fmt(v)}")
+    return "\n".join(lines)
+
+
+# --- fcstack sitl -------------------------------------------------------------------------------------
+
+
+def cmd_sitl(args) -> int:
+    vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
+    signing = _signing(args.signing_key)
+    install_signal_handlers()
+    link = _open(args.listen)
+    writer = _log(args, "sitl", {"scenario": scenario.name, "lockstep": args.lockstep,
+                                 "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
+                  {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text}, args.lockstep)
+    rec = None
+    if writer is not None:
+        from fcstack.runtime.record import Recorder
+
+        rec = Recorder(writer, args.lockstep)
+    board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration,
+                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=rec.tap if rec else None)
+    addr = getattr(link, "local_address", None)
+    where = f"{addr[0]}:{addr[1]}" if addr else args.listen
+    if args.ready_file:
+        Path(args.ready_file).write_text(f"{where}\n")
+    print(f"fcstack sitl: scenario {scenario.name}, {'lockstep' if args.lockstep else 'real time'}, "
+          f"listening on {where}", file=sys.stderr, flush=True)
+    try:
+        run(link, board, raw_tap=rec.raw if rec else None)
+    except KeyboardInterrupt:
+        board._finish(time.monotonic(), True, "interrupted")
+    except LinkClosed as e:
+        board._finish(time.monotonic(), True, f"link closed: {e}")
+    finally:
+        link.close()
+        if writer is not None:
+            writer.close()
+    summary = board.summary()
+    if writer is not None:
+        summary["log"] = str(writer.path)
+    if args.json:
+        print_json(summary)
+    else:
+        print(format_summary("fcstack sitl summary", summary))
+    return 0 if summary["ok"] else 1
+
+
+# --- fcstack fly --------------------------------------------------------------------------------------
+
+
+def cmd_fly(args) -> int:
+    vehicle, gains = load_vehicle(args.vehicle), load_gains(args.gains)
+    trajectory = load_trajectory(args.trajectory)
+    if trajectory.kind == "pitch-sine":
+        raise UsageError("--trajectory: pitch-sine is attitude-only; fly needs a position trajectory")
+    if args.rate <= 0 or 1000 % args.rate:
+        raise UsageError(f"--rate {args.rate}: the control period must be a whole number of milliseconds")
+    duration = args.duration if args.duration is not None else (100.0 if trajectory.kind == "spiral" else 20.0)
+    if duration <= 0:
+        raise UsageError("--duration must be > 0")
+    signing = _signing(args.signing_key)
+    install_signal_handlers()
+    controller = TlcController(vehicle, gains, args.rate, "position", structure=args.structure)
+    link = _open(args.connect)
+    result = fly(link, controller, make_reference(trajectory), duration, vehicle, args, signing,
+                 {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
+                 {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
+                  "control_hz": args.rate, "structure": controller.structure, "mode": "position",
+                  "attitude_law": "quaternion", "duration_s": duration})
+    if args.json:
+        print_json(result)
+    else:
+        print(format_summary("fcstack fly summary", result))
+    return 0 if result["ok"] else 1
+
+
+def fly(link, controller, reference, duration, vehicle, args, signing, attachments, config) -> dict:
+    codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD)
+    # The log is opened once we know the mode; until then taps go nowhere.
+    comp = Companion(controller, reference, duration, time.monotonic(), vehicle.omega_max_rad_s, codec,
+                     lockstep=args.lockstep)
+    stats = LoopStats()
+    writer = None
+    rec = None
+    status_every = 2.0
+    t_start = time.monotonic()
+    next_status = t_start + status_every
+    try:
+        # Phase 1: wait for the board, with a visible status line.
+        while not comp.board_seen and not comp.done:
+            now = time.monotonic()
+            comp.poll(now)
+            for d in comp.outbox:
+                link.send(d)
+            comp.outbox.clear()
+            data = link.recv(0.1)
+            if data:
+                comp.receive(data, time.monotonic())
+            now = time.monotonic()
+            if not comp.board_seen and now >= next_status:
+                print(f"fcstack fly: waiting for the board's heartbeat on {args.connect} "
+                      f"({now - t_start:.0f} s)", file=sys.stderr, flush=True)
+                next_status = now + status_every
+            if not comp.board_seen and now - t_start > args.wait:
+                comp.exit_code, comp.reason = 1, f"no board heartbeat on {args.connect} within {args.wait:g} s"
+                comp._end()
+        if not comp.done:
+            print(f"fcstack fly: board found ({'lockstep' if comp.lockstep else 'real time'}); arming",
+                  file=sys.stderr, flush=True)
+            writer = _log(args, "fly", config, attachments, comp.lockstep)
+            if writer is not None:
+                from fcstack.runtime.record import Recorder
+
+                rec = Recorder(writer, comp.lockstep, controller)
+                comp.tap = rec.tap
+            run(link, comp, raw_tap=rec.raw if rec else None, stats=stats)
+    except KeyboardInterrupt:
+        comp.abort(time.monotonic(), "interrupted")
+        _drain(link, comp)
+    except LinkClosed as e:
+        comp.exit_code, comp.reason = 1, f"link lost: {e}: treated as navigation loss"
+        comp._event(time.monotonic(), "error", comp.reason)
+        comp._end()
+    finally:
+        link.close()
+        if rec is not None:
+            rec.link(time.monotonic(), comp.codec.counters.as_dict())
+        if writer is not None:
+            writer.close()
+    out = comp.summary()
+    out.update(timing_summary(stats, None if comp.lockstep else controller.dt))
+    if writer is not None:
+        out["log"] = str(writer.path)
+    if not out["ok"]:
+        print(f"fcstack fly: {out['reason']}", file=sys.stderr)
+    return out
+
+
+def _drain(link, comp) -> None:
+    with contextlib.suppress(LinkError, OSError):  # best effort on the way out
+        for d in comp.outbox:
+            link.send(d)
+    comp.outbox.clear()
+
+
+# --- fcstack demo -------------------------------------------------------------------------------------
+
+
+def cmd_demo(args) -> int:
+    load_scenario(args.scenario)  # fail early on a bad name
+    out = Path(args.out or Path("flights") / time.strftime("demo-%Y%m%d-%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    ready = Path(tempfile.mkdtemp()) / "ready"
+    sitl_cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", args.scenario,
+                "--json", "--ready-file", str(ready), "--log", str(out / "sitl.mcap")]
+    if not args.real_time:
+        sitl_cmd.append("--lockstep")
+    if args.duration:
+        sitl_cmd += ["--duration", str(args.duration)]
+    print(f"fcstack demo: starting the SITL ({args.scenario}, {'real time' if args.real_time else 'lockstep'})",
+          file=sys.stderr, flush=True)
+    proc = subprocess.Popen(sitl_cmd, stdout=subprocess.PIPE, text=True, env={**os.environ})
+    try:
+        t0 = time.monotonic()
+        while not ready.exists() or not ready.read_text().strip():
+            if proc.poll() is not None or time.monotonic() - t0 > 20:
+                raise UsageError("the SITL did not start")
+            time.sleep(0.02)
+        addr = ready.read_text().strip()
+        scenario = load_scenario(args.scenario)
+        fly_args = ["fly", "--connect", f"udpout:{addr}", "--trajectory", "spiral" if scenario.trajectory.kind ==
+                    "spiral" else "hover", "--json", "--log", str(out / "flight.mcap"),
+                    "--duration", str(args.duration or scenario.duration_s), "--rate", str(scenario.control_hz)]
+        from fcstack.cli import build_parser
+
+        fargs = build_parser().parse_args(fly_args)
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            rc = cmd_fly(fargs)
+        fly_summary = json.loads(buf.getvalue())
+        sitl_out, _ = proc.communicate(timeout=30)
+        sitl_summary = json.loads(sitl_out) if sitl_out.strip() else {}
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait(10)
+    result = {"out": str(out), "fly": fly_summary, "sitl": sitl_summary}
+    truth = sitl_summary.get("truth", {})
+    result["tracking"] = {**truth, "xi_max": None}
+    if not args.no_plots:
+        try:
+            from fcstack.logs.plotting import plot_log
+
+            result["plots"] = [str(p) for p in plot_log(out / "flight.mcap", out / "plots")]
+        except ImportError:
+            result["plots"] = []
+    if args.json:
+        print_json(result)
+    else:
+        print(f"fcstack demo: Case B spiral over MAVLink ({fly_summary.get('mode')})")
+        print(format_summary("tracking of the true state (from the SITL)", truth))
+        print(format_summary("flight (companion)", {k: v for k, v in fly_summary.items() if k != "events"}))
+        print(f"logs and plots in {out}/")
+    return 0 if rc == 0 and sitl_summary.get("ok") else 1

@@ -1,0 +1,78 @@
+"""The one loop for every transport: wait for bytes or the next deadline, feed the machine, send its output.
+
+``machine`` is a ``Companion`` or a ``BoardCore`` (both sans-I/O: ``receive(bytes, now)``,
+``poll(now) -> next deadline``, ``outbox``, ``done``). The clock is injected (monotonic by default) so
+tests can drive the loop; the loop measures latency from bytes in to answer out and the sample
+inter-arrival times.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+
+@dataclass
+class LoopStats:
+    latency_s: list = field(default_factory=list)  # bytes in -> answer sent, per answered sample
+    arrivals_s: list = field(default_factory=list)  # receive times of answered samples
+
+
+def percentile(xs, q: float) -> float:
+    if not xs:
+        return float("nan")
+    s = sorted(xs)
+    k = min(len(s) - 1, max(0, round(q / 100.0 * (len(s) - 1))))
+    return s[k]
+
+
+def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
+    lat = [x * 1e6 for x in stats.latency_s]
+    out = {"latency_us": {"p50": percentile(lat, 50), "p99": percentile(lat, 99),
+                          "max": max(lat) if lat else float("nan"), "n": len(lat)}}
+    if period_s and len(stats.arrivals_s) > 2:
+        a = stats.arrivals_s
+        jit = [abs((a[i + 1] - a[i]) - period_s) * 1e6 for i in range(len(a) - 1)]
+        out["period_jitter_us"] = {"p50": percentile(jit, 50), "p99": percentile(jit, 99), "max": max(jit)}
+    return out
+
+
+def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None) -> None:
+    """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller."""
+    stats = stats if stats is not None else LoopStats()
+    out = machine.outbox
+    send = transport.send
+
+    def flush(now: float) -> None:
+        for data in out:
+            send(data)
+            if raw_tap is not None:
+                raw_tap("tx", now, data)
+        out.clear()
+
+    try:
+        while not machine.done:
+            now = clock()
+            deadline = machine.poll(now)
+            if out:
+                flush(now)
+            if machine.done:
+                break
+            data = transport.recv(max(0.0, deadline - clock()))
+            if not data:
+                continue
+            t_in = clock()
+            if raw_tap is not None:
+                raw_tap("rx", t_in, data)
+            machine.receive(data, t_in)
+            if out:
+                flush(t_in)
+                if getattr(machine, "answered", False):
+                    stats.latency_s.append(clock() - t_in)
+                    stats.arrivals_s.append(t_in)
+    finally:
+        if out:
+            try:
+                flush(clock())
+            except Exception:  # noqa: BLE001 - the link may be gone; nothing more can be sent
+                out.clear()

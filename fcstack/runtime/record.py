@@ -1,0 +1,67 @@
+"""What a flight writes to its MCAP log: the adapter between the loop's taps and the log writer."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+
+from fcstack import __version__
+from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME, FlightLogWriter, default_log_path
+
+
+def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -> FlightLogWriter:
+    """``config``: flat strings describing the run (controller settings, trajectory, rates)."""
+    target = path or default_log_path(kind)
+    meta = {"fcstack": {"kind": kind, "version": __version__}, "run": {k: str(v) for k, v in config.items()}}
+    return FlightLogWriter(target, meta, attachments, time_base=TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME,
+                           command_line=shlex.join(sys.argv))
+
+
+class Recorder:
+    """Turns companion/board taps into log records. Log time: the sample's time in lockstep, else monotonic."""
+
+    def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None):
+        self.w, self.lockstep, self.controller = writer, lockstep, controller
+        self.last_ns = 0
+
+    def _t(self, now_s: float, stamp_ms: int | None = None) -> int:
+        if self.lockstep and stamp_ms is not None:
+            self.last_ns = stamp_ms * 1_000_000
+        elif not self.lockstep:
+            self.last_ns = int(now_s * 1e9)
+        return self.last_ns
+
+    def tap(self, kind: str, now_s: float, payload) -> None:
+        w = self.w
+        if kind == "step":
+            s, ref, t, cmd = payload
+            ns = self._t(now_s, s.time_boot_ms)
+            w.write("/nav", ns, {"time_boot_ms": s.time_boot_ms, "pos_ned_m": s.pos_ned_m,
+                                 "vel_ned_m_s": s.vel_ned_m_s, "q_body_to_ned": s.q_body_to_ned,
+                                 "omega_body_rad_s": s.omega_body_rad_s})
+            w.write("/reference", ns, {"time_boot_ms": s.time_boot_ms, "t_s": t, "pos_ned_m": ref.pos_ned_m,
+                                       "vel_ned_m_s": ref.vel_ned_m_s, "yaw_rad": ref.yaw_rad,
+                                       "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n})
+            saturated = False
+            if self.controller is not None:
+                tel = self.controller.telemetry()
+                saturated = tel.pop("saturated")
+                tel["time_boot_ms"] = s.time_boot_ms
+                w.write("/control", ns, tel)
+            w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
+        elif kind == "rpm":
+            index, rpm = payload
+            w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm, "omega_rad_s": rpm * 3.141592653589793 / 30.0})
+        elif kind == "event":
+            w.event(self._t(now_s), payload["kind"], payload["text"])
+
+    def raw(self, direction: str, now_s: float, data: bytes) -> None:
+        self.w.write_raw(direction, self.last_ns if self.lockstep else int(now_s * 1e9), data)
+
+    def link(self, now_s: float, counters: dict) -> None:
+        self.w.write("/link", self._t(now_s), counters)
+
+
+def wall_ns() -> int:
+    return time.monotonic_ns()

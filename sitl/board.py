@@ -1,0 +1,292 @@
+"""The board side of the wire contract as a sans-I/O state machine: bytes and wall time in, bytes out.
+
+It plays the flight-controller board and the navigation unit in front of the simulated ``World``. The
+UDP server (``fcstack sitl``) and the serial board emulator (``fcstack board``) are thin adapters
+around it. Rules (see PROTOCOL.md): before the arm it streams the scenario's initial state, frozen, and
+ignores motor commands; physics starts at the arm (the first sample after the ACK is simulated time
+0). Real time: one control period per wall period, the latest command held, 200 ms command watchdog.
+Lockstep: a period is simulated only when the answer to the pending sample arrives; the pending sample
+is sent again after 100 ms without one; 2 s without progress ends the run as a failure.
+
+The heartbeat's ``custom_mode`` bit 0 says "lockstep", so the companion can pick the matching
+watchdog rule without being told.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.link.nav import CommandRejection, validate_motor_command
+from fcstack.params import Scenario, Vehicle
+from fcstack.trajectory import make_reference
+from fcstack.types import MotorCommand
+from sitl.world import World
+
+CMD_WATCHDOG_S = 0.2
+LOCKSTEP_RESEND_S = 0.1
+LOCKSTEP_NO_PROGRESS_S = 2.0
+HEARTBEAT_PERIOD_S = 1.0
+RPM_HZ = 50
+CUSTOM_MODE_LOCKSTEP = 1
+_RAD_S_TO_RPM = 30.0 / math.pi
+
+
+@dataclass
+class BoardStats:
+    samples_sent: int = 0
+    resends: int = 0
+    commands_applied: int = 0
+    commands_rejected: dict = field(default_factory=dict)
+    commands_stale: int = 0  # answers to a sample other than the pending one (lockstep) or older (real time)
+    commands_disarmed: int = 0  # motor commands while disarmed (ignored)
+    late_periods: int = 0  # real time: periods started more than one period late
+    events: list = field(default_factory=list)
+
+
+class BoardCore:
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        scenario: Scenario,
+        lockstep: bool,
+        now_s: float,
+        duration_s: float | None = None,
+        codec: MavlinkCodec | None = None,
+        tap=None,
+    ):
+        self.vehicle, self.scenario, self.lockstep = vehicle, scenario, lockstep
+        self.codec = codec or MavlinkCodec(*BOARD, peer=COMPANION)
+        self.world = World(vehicle, scenario)
+        self.reference = make_reference(scenario.trajectory) if scenario.mode == "position" else None
+        self.duration_s = duration_s if duration_s is not None else scenario.duration_s
+        self.period_s = 1.0 / scenario.control_hz
+        self.period_ms = 1000 // scenario.control_hz
+        self.rpm_every = max(1, scenario.control_hz // RPM_HZ)
+        self.omega_max = vehicle.omega_max_rad_s
+        self.tap = tap  # optional recorder: tap(kind, now_s, payload)
+        self.boot_s = now_s
+        self.outbox: list[bytes] = []
+        self.stats = BoardStats()
+        self.armed = False
+        self.done = False
+        self.failed = False
+        self.reason = ""
+        self.cmd: tuple = (0.0, 0.0, 0.0, 0.0)
+        self.next_tick_s = now_s
+        self.next_hb_s = now_s
+        self.last_cmd_s = now_s
+        self.last_progress_s = now_s
+        self.pending: bytes = b""
+        self.pending_ms = -1
+        self.sent_pending_s = now_s
+        self.track: list = []  # (t, pos_err, vel_err, xi) of the true state, per period
+        self.cmd_log: list = []
+
+    # --- helpers ------------------------------------------------------------------------------------
+
+    def _event(self, now_s: float, kind: str, text: str) -> None:
+        self.stats.events.append({"t_wall_s": round(now_s - self.boot_s, 6), "t_sim_s": self.world.t_s,
+                                  "kind": kind, "text": text})
+        if self.tap:
+            self.tap("event", now_s, {"kind": kind, "text": text})
+
+    def _send(self, data: bytes) -> None:
+        self.outbox.append(data)
+
+    def _heartbeat(self) -> bytes:
+        base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+        return self.codec.heartbeat(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base,
+                                    CUSTOM_MODE_LOCKSTEP if self.lockstep else 0,
+                                    mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+
+    def _sample_bytes(self, stamp_ms: int) -> bytes:
+        s = self.world.sample()
+        c = self.codec
+        return (c.attitude_quaternion(stamp_ms, s.q_body_to_ned, s.omega_body_rad_s)
+                + c.local_position_ned(stamp_ms, s.pos_ned_m, s.vel_ned_m_s))
+
+    def _send_sample(self, now_s: float) -> None:
+        stamp = self.world.time_boot_ms
+        self.pending = self._sample_bytes(stamp)
+        self.pending_ms = stamp
+        self.sent_pending_s = now_s
+        self._send(self.pending)
+        self.stats.samples_sent += 1
+        if self.world.tick % self.rpm_every == 0:
+            x = self.world.state
+            for i in range(4):
+                self._send(self.codec.raw_rpm(i, x[13 + i] * _RAD_S_TO_RPM))
+
+    def _record_truth(self) -> None:
+        if self.reference is None:
+            return
+        x = self.world.state
+        ref = self.reference(self.world.t_s)
+        pe = math.dist((x[0], x[1], x[2]), ref.pos_ned_m)
+        ve = math.dist((x[3], x[4], x[5]), ref.vel_ned_m_s)
+        self.track.append((self.world.t_s, pe, ve))
+
+    def _finish(self, now_s: float, failed: bool, reason: str) -> None:
+        if self.done:
+            return
+        self.done, self.failed, self.reason = True, failed, reason
+        if self.armed:
+            self.armed = False
+            self._send(self._heartbeat())
+        self._event(now_s, "error" if failed else "info", reason)
+
+    def _stamp_now(self, now_s: float) -> int:
+        return int((now_s - self.boot_s) * 1000.0) // self.period_ms * self.period_ms
+
+    # --- inputs -------------------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now_s: float) -> None:
+        for msg in self.codec.feed(data):
+            mid = msg.id
+            if mid == mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS:
+                self._on_command(msg, now_s)
+            elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+                self._on_command_long(msg, now_s)
+
+    def _on_command_long(self, msg, now_s: float) -> None:
+        if msg.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, *COMPANION))
+            return
+        arm = msg.param1 >= 0.5
+        self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_ACCEPTED, *COMPANION))
+        if arm and not self.armed and not self.done:
+            self.armed = True
+            # Sim time 0 gets the next stamp after every pre-arm sample already sent.
+            self.world.boot_ms = max(self._stamp_now(now_s), self.pending_ms + self.period_ms)
+            self._send(self._heartbeat())
+            self._event(now_s, "arm", "armed: physics starts")
+            self.last_cmd_s = self.last_progress_s = now_s
+            self.next_tick_s = now_s + self.period_s
+            self._record_truth()
+            self._send_sample(now_s)
+        elif not arm and self.armed:
+            self._finish(now_s, False, f"disarmed by the companion at t = {self.world.t_s:.3f} s")
+
+    def _on_command(self, msg, now_s: float) -> None:
+        if not self.armed:
+            self.stats.commands_disarmed += 1
+            return
+        cmd = validate_motor_command(msg, self.omega_max)
+        if isinstance(cmd, CommandRejection):
+            key = cmd.value
+            self.stats.commands_rejected[key] = self.stats.commands_rejected.get(key, 0) + 1
+            if self.stats.commands_rejected[key] == 1:
+                self._event(now_s, "rejected", f"motor command rejected: {key}")
+            return
+        assert isinstance(cmd, MotorCommand)
+        if self.lockstep:
+            if cmd.time_boot_ms != self.pending_ms:
+                self.stats.commands_stale += 1
+                return
+            self._apply(cmd, now_s)
+            self._step_lockstep(now_s)
+        else:
+            if cmd.time_boot_ms > self.pending_ms:  # answers a sample never sent
+                self.stats.commands_stale += 1
+                return
+            self._apply(cmd, now_s)
+
+    def _apply(self, cmd: MotorCommand, now_s: float) -> None:
+        self.cmd = cmd.omega_rad_s
+        self.last_cmd_s = now_s
+        self.stats.commands_applied += 1
+        self.cmd_log.append(cmd.omega_rad_s)
+
+    def _advance(self) -> None:
+        self.world.advance(self.cmd)
+        self._record_truth()
+
+    def _step_lockstep(self, now_s: float) -> None:
+        self._advance()
+        self.last_progress_s = now_s
+        if not self.world.finite():
+            self._finish(now_s, True, "the simulated state is no longer finite")
+        elif self.world.t_s > self.duration_s + 1e-9:
+            self._finish(now_s, False, f"duration {self.duration_s:g} s reached")
+        else:
+            self._send_sample(now_s)
+
+    # --- time ---------------------------------------------------------------------------------------
+
+    def poll(self, now_s: float) -> float:
+        """Do what is due at ``now_s``; return the wall time of the next thing due."""
+        if self.done:
+            return now_s
+        if now_s >= self.next_hb_s:
+            self._send(self._heartbeat())
+            self.next_hb_s += HEARTBEAT_PERIOD_S * max(1, math.floor((now_s - self.next_hb_s) / HEARTBEAT_PERIOD_S) + 1)
+        if not self.armed:
+            if now_s >= self.next_tick_s:  # frozen initial state, stamped by the wall clock
+                self._send(self._sample_bytes(self._stamp_now(now_s)))
+                self.pending_ms = self._stamp_now(now_s)
+                self.next_tick_s += self.period_s * max(1, math.floor((now_s - self.next_tick_s) / self.period_s) + 1)
+            return min(self.next_hb_s, self.next_tick_s)
+        if self.lockstep:
+            if now_s - self.last_progress_s >= LOCKSTEP_NO_PROGRESS_S:
+                self._finish(now_s, True, "lockstep: no valid answer for 2 s: run ended")
+                return now_s
+            if now_s - self.sent_pending_s >= LOCKSTEP_RESEND_S:
+                self._send(self.pending)
+                self.sent_pending_s = now_s
+                self.stats.resends += 1
+            return min(self.next_hb_s, self.sent_pending_s + LOCKSTEP_RESEND_S,
+                       self.last_progress_s + LOCKSTEP_NO_PROGRESS_S)
+        if now_s - self.last_cmd_s >= CMD_WATCHDOG_S:
+            self.cmd = (0.0, 0.0, 0.0, 0.0)
+            self._send(self.codec.statustext("command watchdog: no motor command for 200 ms, motors stopped",
+                                             mavlink.MAV_SEVERITY_CRITICAL))
+            self._event(now_s, "watchdog", f"command watchdog after {now_s - self.last_cmd_s:.3f} s: motors 0, disarmed")
+            self._finish(now_s, True, "command watchdog: motors stopped and disarmed")
+            return now_s
+        if now_s >= self.next_tick_s:
+            late = now_s - self.next_tick_s
+            if late > self.period_s:
+                self.stats.late_periods += 1
+            self._advance()
+            self.next_tick_s += self.period_s
+            if not self.world.finite():
+                self._finish(now_s, True, "the simulated state is no longer finite")
+                return now_s
+            if self.world.t_s > self.duration_s + 1e-9:
+                self._finish(now_s, False, f"duration {self.duration_s:g} s reached")
+                return now_s
+            self._send_sample(now_s)
+        return min(self.next_hb_s, self.next_tick_s, self.last_cmd_s + CMD_WATCHDOG_S)
+
+    # --- results ------------------------------------------------------------------------------------
+
+    def summary(self) -> dict:
+        s = self.stats
+        out = {
+            "mode": "lockstep" if self.lockstep else "real time",
+            "scenario": self.scenario.name,
+            "sim_time_s": self.world.t_s,
+            "ok": not self.failed,
+            "reason": self.reason,
+            "samples_sent": s.samples_sent,
+            "resends": s.resends,
+            "commands_applied": s.commands_applied,
+            "commands_rejected": dict(s.commands_rejected),
+            "commands_stale": s.commands_stale,
+            "commands_while_disarmed": s.commands_disarmed,
+            "late_periods": s.late_periods,
+            "link": self.codec.counters.as_dict(),
+            "events": s.events,
+        }
+        if self.track:
+            n = len(self.track)
+            out["truth"] = {
+                "pos_err_rms_m": math.sqrt(sum(p * p for _, p, _ in self.track) / n),
+                "pos_err_max_m": max(p for _, p, _ in self.track),
+                "vel_err_rms_m_s": math.sqrt(sum(v * v for _, _, v in self.track) / n),
+            }
+        return out
