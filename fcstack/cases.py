@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 from fcstack.params import Gains, Scenario, Vehicle, load_scenario
-from fcstack.sim import RunResult, case_a_metrics, case_b_metrics, run_scenario
+from fcstack.sim import RunResult, case_a_metrics, case_b_metrics
+from fcstack.sim import run_scenario as _run
 
 CASE_SCENARIOS = {"A": "case-a", "B": "case-b", "C": "case-b"}
 _A_QUAT_KEYS = ("xi_final", "xi_max_10_20", "pitch_err_max_deg_10_20", "motor_max_rad_s", "saturated_steps",
@@ -19,9 +20,18 @@ def _pick(m: dict, keys) -> dict:
     return {k: m[k] for k in keys}
 
 
-def run_case(case: str, vehicle: Vehicle, gains: Gains, scenario: Scenario | None = None):
-    """(summary dict, {label: RunResult}) for case "A", "B" or "C"."""
+def run_case(case: str, vehicle: Vehicle, gains: Gains, scenario: Scenario | None = None, recorders=None):
+    """(summary dict, {label: RunResult}) for case "A", "B" or "C".
+
+    ``recorders(label, attitude_law, structure)``, if given, returns a recorder for that run (or None).
+    """
     scenario = scenario or load_scenario(CASE_SCENARIOS[case])
+
+    def run_scenario(vehicle, gains, scenario, attitude_law="quaternion", structure=None):
+        label = {"A": attitude_law, "B": "B", "C": structure}[case]
+        rec = recorders(label, attitude_law, structure or scenario.structure or gains.structure) if recorders else None
+        return _run(vehicle, gains, scenario, attitude_law, structure, recorder=rec)
+
     if case == "A":
         if scenario.mode != "attitude":
             raise ValueError(f"case A needs an attitude-mode scenario, not {scenario.name!r}")

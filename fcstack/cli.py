@@ -79,17 +79,27 @@ def cmd_case(args) -> int:
 
     case = args.case.upper()
     vehicle, gains = load_vehicle(args.vehicle), load_gains(args.gains)
-    scenario = load_scenario(args.scenario) if args.scenario else None
+    from fcstack.cases import CASE_SCENARIOS
+
+    scenario = load_scenario(args.scenario or CASE_SCENARIOS[case])
+    logs = None
+    if not args.no_log:
+        from fcstack.logs import LogError
+        from fcstack.runtime.caselog import CaseLogs
+
+        logs = CaseLogs(args.log, case, vehicle, gains, scenario.source_text, scenario.control_hz, scenario.mode,
+                        scenario.trajectory)
     try:
-        summary, runs = run_case(case, vehicle, gains, scenario)
+        summary, runs = run_case(case, vehicle, gains, scenario, logs.recorder if logs else None)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    if not args.no_log:
-        from fcstack.runtime.caselog import write_case_log
-
-        path = write_case_log(args.log, case, runs, vehicle, gains, scenario, summary)
-        if path is not None:
-            summary["log"] = str(path)
+    except LogError as e:
+        raise UsageError(str(e)) from None
+    finally:
+        if logs is not None:
+            logs.close()
+    if logs is not None:
+        summary["logs"] = logs.paths
     if args.plots:
         summary["plots"] = [str(p) for p in plot_case(case, runs, args.plots)]
     if args.json:

@@ -78,9 +78,14 @@ def run_scenario(
     attitude_law: str = "quaternion",
     structure: str | None = None,
     duration_s: float | None = None,
+    recorder=None,
 ) -> RunResult:
+    """Fly ``scenario`` in-process. A ``recorder`` (``fcstack.runtime.record.Recorder``) sees every step as
+    it does in a flight over MAVLink, so a case run can be logged and replayed."""
     structure = structure or scenario.structure or gains.structure
     ctrl = TlcController(vehicle, gains, scenario.control_hz, scenario.mode, attitude_law, structure)
+    if recorder is not None:
+        recorder.controller = ctrl
     world = World(vehicle, scenario)
     reference = make_reference(scenario.trajectory)
     n = round((duration_s or scenario.duration_s) * scenario.control_hz)
@@ -94,6 +99,8 @@ def run_scenario(
         nav = wire_sample(world.sample())
         # The command crosses the wire as float32, and the plant is driven by what arrives.
         cmd = tuple(f32(c) for c in ctrl.step(nav, ref, t))
+        if recorder is not None:
+            recorder.tap("step", t, (nav, ref, t, cmd))
         x = world.state
         q_true = (x[6], x[7], x[8], x[9])
         q_com = ctrl.q_com if ref.euler_rad is None else quat_from_euler(*ref.euler_rad)

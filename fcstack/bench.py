@@ -1,0 +1,180 @@
+"""``fcstack bench``: where the time goes, measured in one run so the figures compare as ratios.
+
+Controller step, MAVLink encode/decode per navigation sample and per command, sample-in to
+command-out latency over UDP loopback against a real SITL process, the lockstep real-time factor,
+real-time period jitter, and the cost of logging (the same flight with and without a log).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+from fcstack.cli import print_json
+from fcstack.control.tlc import TlcController
+from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.link.transport import open_link
+from fcstack.params import load_gains, load_scenario, load_vehicle
+from fcstack.runtime.loop import percentile
+from fcstack.sim import run_scenario, wire_sample
+from fcstack.trajectory import make_reference
+from sitl.world import World
+
+
+def _stats_us(samples_ns: list[int]) -> dict:
+    us = [x / 1000.0 for x in samples_ns]
+    return {"median_us": round(percentile(us, 50), 2), "p99_us": round(percentile(us, 99), 2), "n": len(us)}
+
+
+def bench_controller(n: int) -> dict:
+    vehicle, gains, sc = load_vehicle(), load_gains(), load_scenario("case-b")
+    world = World(vehicle, sc)
+    ref = make_reference(sc.trajectory)
+    ctrl = TlcController(vehicle, gains, sc.control_hz)
+    times = []
+    clock = time.perf_counter_ns
+    for _ in range(n):
+        t = world.t_s
+        nav, r = wire_sample(world.sample()), ref(t)
+        t0 = clock()
+        cmd = ctrl.step(nav, r, t)
+        times.append(clock() - t0)
+        world.advance(cmd)
+    tel = []
+    for _ in range(min(n, 2000)):
+        t0 = clock()
+        ctrl.telemetry()
+        tel.append(clock() - t0)
+    return {"controller_step": _stats_us(times), "controller_telemetry": _stats_us(tel)}
+
+
+def bench_codec(n: int) -> dict:
+    board, comp = MavlinkCodec(*BOARD, peer=COMPANION), MavlinkCodec(*COMPANION, peer=BOARD)
+    q, w, p, v = (0.99, 0.01, -0.02, 0.1), (0.1, -0.2, 0.3), (1.0, 2.0, -3.0), (0.5, -0.5, 0.1)
+    cmd = (492.1, 493.2, 491.7, 490.9)
+    clock = time.perf_counter_ns
+    enc_nav, dec_nav, enc_cmd, dec_cmd = [], [], [], []
+    for k in range(n):
+        t0 = clock()
+        data = board.attitude_quaternion(k, q, w) + board.local_position_ned(k, p, v)
+        t1 = clock()
+        comp.feed(data)
+        t2 = clock()
+        c = comp.actuator_output_status(k, cmd)
+        t3 = clock()
+        board.feed(c)
+        t4 = clock()
+        enc_nav.append(t1 - t0)
+        dec_nav.append(t2 - t1)
+        enc_cmd.append(t3 - t2)
+        dec_cmd.append(t4 - t3)
+    return {"encode_nav_sample": _stats_us(enc_nav), "decode_nav_sample": _stats_us(dec_nav),
+            "encode_command": _stats_us(enc_cmd), "decode_command": _stats_us(dec_cmd)}
+
+
+def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, log: Path | None) -> dict:
+    """A real SITL process and the companion loop in this process, over UDP loopback."""
+    from fcstack.runtime.flight import fly
+
+    ready = Path(tempfile.mkdtemp()) / "ready"
+    cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", scenario,
+           "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready)]
+    if lockstep:
+        cmd.append("--lockstep")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (ready.exists() and ready.read_text().strip()):
+            if proc.poll() is not None or time.monotonic() - t0 > 20:
+                raise RuntimeError("the SITL did not start")
+            time.sleep(0.01)
+        vehicle, gains = load_vehicle(), load_gains()
+        sc = load_scenario(scenario)
+        ctrl = TlcController(vehicle, gains, sc.control_hz)
+        args = SimpleNamespace(lockstep=None, wait=20.0, connect="udpout:" + ready.read_text().strip(),
+                               no_log=log is None, log=str(log) if log else None)
+        link = open_link(args.connect)
+        t_start = time.monotonic()
+        out = fly(link, ctrl, make_reference(load_scenario(scenario).trajectory) if trajectory == "scenario"
+                  else make_reference(sc.trajectory), duration_s, vehicle, args, None,
+                  {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
+                  {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
+                   "attitude_law": "quaternion", "trajectory": sc.trajectory.kind})
+        out["wall_s"] = time.monotonic() - t_start
+        proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return out
+
+
+def bench_loop(duration_s: float, rt_duration_s: float) -> dict:
+    res = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        plain = _flight(True, "case-b", "scenario", duration_s, None)
+        logged = _flight(True, "case-b", "scenario", duration_s, Path(tmp) / "bench.mcap")
+        size = (Path(tmp) / "bench.mcap").stat().st_size
+    res["lockstep"] = {
+        "sim_s": plain["sim_time_s"], "wall_s": round(plain["wall_s"], 3),
+        "real_time_factor": round(plain["sim_time_s"] / plain["wall_s"], 2),
+        "latency_us": plain["latency_us"], "ok": plain["ok"],
+    }
+    res["lockstep_logged"] = {
+        "real_time_factor": round(logged["sim_time_s"] / logged["wall_s"], 2),
+        "latency_us": logged["latency_us"], "ok": logged["ok"],
+        "log_bytes_per_flight_minute": round(size / max(1e-9, logged["sim_time_s"]) * 60.0),
+    }
+    p50, p50_log = plain["latency_us"]["p50"], logged["latency_us"]["p50"]
+    res["logging_overhead"] = {
+        "latency_p50_added_us": round(p50_log - p50, 1),
+        "latency_p99_added_us": round(logged["latency_us"]["p99"] - plain["latency_us"]["p99"], 1),
+        "fraction_of_250hz_period_p50": round((p50_log - p50) / 4000.0, 4),
+        "real_time_factor_ratio": round(res["lockstep_logged"]["real_time_factor"] /
+                                        res["lockstep"]["real_time_factor"], 3),
+    }
+    rt = _flight(False, "hover", "scenario", rt_duration_s, None)
+    res["real_time"] = {"sim_s": rt["sim_time_s"], "latency_us": rt["latency_us"],
+                        "period_jitter_us": rt.get("period_jitter_us"), "ok": rt["ok"]}
+    return res
+
+
+def bench_in_process(duration_s: float) -> dict:
+    vehicle, gains, sc = load_vehicle(), load_gains(), load_scenario("case-b")
+    t0 = time.perf_counter()
+    run_scenario(vehicle, gains, sc, duration_s=duration_s)
+    wall = time.perf_counter() - t0
+    return {"sim_s": duration_s, "wall_s": round(wall, 3), "real_time_factor": round(duration_s / wall, 2)}
+
+
+def machine() -> dict:
+    return {"python": sys.version.split()[0], "implementation": platform.python_implementation(),
+            "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count()}
+
+
+def cmd_bench(args) -> int:
+    quick = args.quick
+    out = {"machine": machine()}
+    out.update(bench_controller(2000 if quick else 10000))
+    out.update(bench_codec(2000 if quick else 20000))
+    out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
+    out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
+    out["targets"] = {
+        "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
+        "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
+        "lockstep_real_time_factor>=20": out["lockstep"]["real_time_factor"] >= 20,
+        "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
+        "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
+    }
+    if args.json:
+        print_json(out)
+    else:
+        for k, v in out.items():
+            print(f"{k}: {v}")
+    return 0
