@@ -229,8 +229,11 @@ class _Table:
             raise ConfigError(f"{self.path}: unknown key {self._name(extra[0])}")
 
 
-def _read(path: str | Path | None, default_name: str) -> tuple[dict[str, Any], str, str]:
-    if path is None:
+def _read(path: str | Path | None, default_name: str, text: str | None = None,
+          label: str = "") -> tuple[dict[str, Any], str, str]:
+    if text is not None:
+        label = label or "<text>"
+    elif path is None:
         text = resources.files("fcstack.data").joinpath(default_name).read_text()
         label = f"<built-in {default_name}>"
     else:
@@ -248,8 +251,9 @@ def _read(path: str | Path | None, default_name: str) -> tuple[dict[str, Any], s
         raise ConfigError(f"{label}: not valid TOML: {e}") from None
 
 
-def load_vehicle(path: str | Path | None = None) -> Vehicle:
-    data, text, label = _read(path, "vehicle.toml")
+def load_vehicle(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Vehicle:
+    """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
+    data, text, label = _read(path, "vehicle.toml", text, label)
     top = _Table(data, "", label)
     inertia, rotor, drag = top.table("inertia_kg_m2"), top.table("rotor"), top.table("drag")
     v = Vehicle(
@@ -286,8 +290,9 @@ def _loop(t: _Table, key: str) -> LoopGains:
     return g
 
 
-def load_gains(path: str | Path | None = None) -> Gains:
-    data, text, label = _read(path, "gains.toml")
+def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Gains:
+    """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
+    data, text, label = _read(path, "gains.toml", text, label)
     top = _Table(data, "", label)
     pos, att = top.table("position"), top.table("attitude")
     diff, opt = top.table("differentiator"), top.table("options", optional=True)

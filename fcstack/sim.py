@@ -97,10 +97,11 @@ def run_scenario(
         t = world.t_s
         ref = reference(t)
         nav = wire_sample(world.sample())
-        # The command crosses the wire as float32, and the plant is driven by what arrives.
-        cmd = tuple(f32(c) for c in ctrl.step(nav, ref, t))
+        raw = ctrl.step(nav, ref, t)
         if recorder is not None:
-            recorder.tap("step", t, (nav, ref, t, cmd))
+            recorder.tap("step", t, (nav, ref, t, raw))
+        # The command crosses the wire as float32, and the plant is driven by what arrives.
+        cmd = (f32(raw[0]), f32(raw[1]), f32(raw[2]), f32(raw[3]))
         x = world.state
         q_true = (x[6], x[7], x[8], x[9])
         q_com = ctrl.q_com if ref.euler_rad is None else quat_from_euler(*ref.euler_rad)

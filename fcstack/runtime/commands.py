@@ -66,6 +66,32 @@ def add_parsers(sub, add_config, add_log) -> None:
 
     add_board_parser(sub, add_config, add_log)
 
+    p = sub.add_parser("log", help="inspect a flight log", description="Inspect an MCAP flight log.")
+    lsub = p.add_subparsers(dest="log_command", metavar="ACTION", required=True)
+    q = lsub.add_parser("info", help="duration, channels, counts, configuration, events, completeness",
+                        description="Summarise a flight log: duration, channels and message counts, vehicle and "
+                        "gains, events (arm, disarm, watchdogs, rejected input) and whether it is complete.")
+    q.add_argument("file", help="MCAP flight log")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("replay", help="replay a flight log through the controller and compare",
+                       description="Feed the logged navigation samples and references through the controller "
+                       "and compare its motor commands with the logged ones. With the logged configuration the "
+                       "difference is exactly 0; with --gains or --structure it shows how the commands would "
+                       "have differed.")
+    p.add_argument("file", help="MCAP flight log (from fly, demo or case)")
+    p.add_argument("--gains", metavar="FILE", help="replay with these gains instead of the logged ones")
+    p.add_argument("--structure", choices=("improved", "traditional"), help="replay with this structure")
+    p.add_argument("--out", metavar="FILE", help="write the replayed commands to a new MCAP log")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("plot", help="draw the figure set of a flight log",
+                       description="Draw the paper's figure set from a flight log (3-D path, position, velocity, "
+                       "attitude and rate tracking, xi, torque and force commands, motor speeds commanded and "
+                       "measured) as PNG, and a one-page summary.png.")
+    p.add_argument("file", help="MCAP flight log")
+    p.add_argument("-o", "--out", metavar="DIR", required=True, help="folder for the PNG files")
+
     p = sub.add_parser("bench", help="measure controller, codec, loop latency and lockstep speed",
                        description="Benchmarks: controller step, MAVLink encode/decode, UDP loopback latency, "
                        "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
@@ -83,6 +109,10 @@ def dispatch(args) -> int:
         from firmware_bridge.emulator import cmd_board
 
         return cmd_board(args)
+    if args.command in ("log", "replay", "plot"):
+        from fcstack.runtime import logcmds
+
+        return {"log": logcmds.cmd_log, "replay": logcmds.cmd_replay, "plot": logcmds.cmd_plot}[args.command](args)
     if args.command == "bench":
         from fcstack.bench import cmd_bench
 

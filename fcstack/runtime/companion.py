@@ -188,6 +188,8 @@ class Companion:
             st.pos_err_max = max(st.pos_err_max, pe)
             ve = math.dist(s.vel_ned_m_s, ref.vel_ned_m_s)
             st.vel_err_sq += ve * ve
+        if self.tap:
+            self.tap("step", now_s, (s, ref, t, cmd))
         om = self.omega_max
         if not all(math.isfinite(w) and 0.0 <= w <= om for w in cmd):
             st.commands_suppressed += 1
@@ -199,8 +201,6 @@ class Companion:
         self.last_answer, self.last_answer_ms = out, s.time_boot_ms
         st.commands_sent += 1
         self.answered = True
-        if self.tap:
-            self.tap("step", now_s, (s, ref, t, cmd))
         if t >= self.duration_s - 1e-9:
             self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
 

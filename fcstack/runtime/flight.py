@@ -263,7 +263,7 @@ def cmd_demo(args) -> int:
     result["tracking"] = {**truth, "xi_max": None}
     if not args.no_plots:
         try:
-            from fcstack.logs.plotting import plot_log
+            from fcstack.runtime.logcmds import plot_log
 
             result["plots"] = [str(p) for p in plot_log(out / "flight.mcap", out / "plots")]
         except ImportError:

@@ -5,15 +5,28 @@ from __future__ import annotations
 import shlex
 import sys
 import time
+import tomllib
 
 from fcstack import __version__
-from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME, FlightLogWriter, default_log_path
+from fcstack.logs import (
+    TIME_BASE_LOCKSTEP,
+    TIME_BASE_REAL_TIME,
+    FlightLogWriter,
+    default_log_path,
+    params_metadata,
+)
 
 
 def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -> FlightLogWriter:
     """``config``: flat strings describing the run (controller settings, trajectory, rates)."""
     target = path or default_log_path(kind)
     meta = {"fcstack": {"kind": kind, "version": __version__}, "run": {k: str(v) for k, v in config.items()}}
+    # The parameter files also as metadata records, so any MCAP tool shows them without unpacking.
+    for name in ("vehicle", "gains", "scenario"):
+        text = attachments.get(f"{name}.toml")
+        if text:
+            table = tomllib.loads(text if isinstance(text, str) else text.decode())
+            meta[name] = params_metadata(str(table.get("name", name)), table)
     return FlightLogWriter(target, meta, attachments, time_base=TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME,
                            command_line=shlex.join(sys.argv))
 

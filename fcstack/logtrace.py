@@ -1,0 +1,54 @@
+"""A flight log as a ``Trace`` (the shape the figures take), plus the measured rotor speeds."""
+
+from __future__ import annotations
+
+import math
+
+from fcstack.logs import read_log
+from fcstack.quat import attitude_error_xi
+from fcstack.sim import Trace
+
+
+def trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
+    """(trace, measured_rpm as (t, [4 lists of rad/s]) or None, the log's run metadata)."""
+    log = read_log(path, topics=("/nav", "/reference", "/control", "/motor_cmd", "/motor_rpm"))
+    refs = {r.data["time_boot_ms"]: r.data for r in log.topic("/reference")}
+    ctl = {r.data["time_boot_ms"]: r.data for r in log.topic("/control")}
+    cmds = {r.data["time_boot_ms"]: r.data["omega_rad_s"] for r in log.topic("/motor_cmd")}
+    tr = Trace()
+    t0_ns = None
+    for rec in log.topic("/nav"):
+        d = rec.data
+        stamp = d["time_boot_ms"]
+        ref, c = refs.get(stamp, {}), ctl.get(stamp, {})
+        if t0_ns is None:
+            t0_ns = rec.log_time_ns
+        tr.t.append(ref.get("t_s", (rec.log_time_ns - t0_ns) / 1e9))
+        tr.pos.append(tuple(d["pos_ned_m"]))
+        tr.vel.append(tuple(d["vel_ned_m_s"]))
+        q = tuple(d["q_body_to_ned"])
+        tr.q.append(q)
+        tr.omega.append(tuple(d["omega_body_rad_s"]))
+        tr.ref_pos.append(tuple(ref["pos_ned_m"]) if ref.get("euler_rad") is None and ref else None)
+        tr.ref_vel.append(tuple(ref["vel_ned_m_s"]) if ref.get("euler_rad") is None and ref else None)
+        tr.euler_com.append(tuple(ref["euler_rad"]) if ref.get("euler_rad") is not None else None)
+        qc = tuple(c["q_com"]) if "q_com" in c else None
+        tr.q_com.append(qc)
+        tr.omega_com.append(tuple(c["omega_com_rad_s"]) if "omega_com_rad_s" in c else None)
+        tr.moment_com.append(tuple(c["moment_com_n_m"]) if "moment_com_n_m" in c else None)
+        tr.force_com.append(tuple(c["force_com_n"]) if "force_com_n" in c else None)
+        tr.cmd.append(tuple(cmds[stamp]) if stamp in cmds else None)
+        tr.xi.append(attitude_error_xi(q, qc) if qc else math.nan)
+    rpm = log.topic("/motor_rpm")
+    measured = None
+    if rpm and t0_ns is not None:
+        ts, cols = [], [[], [], [], []]
+        last = [None, None, None, None]
+        for r in rpm:
+            last[r.data["index"]] = r.data["omega_rad_s"]
+            if r.data["index"] == 3:
+                ts.append((r.log_time_ns - t0_ns) / 1e9)
+                for i in range(4):
+                    cols[i].append(last[i])
+        measured = (ts, cols)
+    return tr, measured, log.metadata.get("run", {})

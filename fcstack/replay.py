@@ -1,0 +1,124 @@
+"""Replay a flight log through the controller: the same code, the logged inputs, the logged commands.
+
+With the logged configuration (vehicle and gains attached to the log, the controller settings in
+its ``run`` metadata) the same version of the code reproduces every logged command exactly. With other
+gains or another structure it reports how the commands would have differed (what-if), and can write
+the replayed flight to a new MCAP.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fcstack.control.tlc import TlcController
+from fcstack.logs import LogError, read_log
+from fcstack.params import load_gains, load_vehicle
+from fcstack.types import NavSample, Reference
+
+
+def _tuple(v):
+    return tuple(float(x) for x in v)
+
+
+def nav_from_record(d: dict) -> NavSample:
+    return NavSample(int(d["time_boot_ms"]), _tuple(d["pos_ned_m"]), _tuple(d["vel_ned_m_s"]),
+                     _tuple(d["q_body_to_ned"]), _tuple(d["omega_body_rad_s"]))
+
+
+def reference_from_record(d: dict) -> Reference:
+    euler = d.get("euler_rad")
+    yaw = d.get("yaw_rad")
+    return Reference(pos_ned_m=_tuple(d["pos_ned_m"]), vel_ned_m_s=_tuple(d["vel_ned_m_s"]),
+                     yaw_rad=None if yaw is None else float(yaw),
+                     euler_rad=None if euler is None else _tuple(euler), thrust_n=float(d.get("thrust_n") or 0.0))
+
+
+def controller_from_log(log, gains_path=None, structure=None) -> TlcController:
+    run = log.metadata.get("run")
+    if not run or "control_hz" not in run:
+        raise LogError(f"{log.path}: no 'run' metadata (controller settings): not a flight or case log")
+    for name in ("vehicle.toml", "gains.toml"):
+        if name not in log.attachments:
+            raise LogError(f"{log.path}: the attachment {name} is missing")
+    vehicle = load_vehicle(text=log.attachments["vehicle.toml"].decode(), label=f"{log.path}:vehicle.toml")
+    gains = load_gains(gains_path) if gains_path else load_gains(
+        text=log.attachments["gains.toml"].decode(), label=f"{log.path}:gains.toml")
+    return TlcController(vehicle, gains, int(run["control_hz"]), run.get("mode", "position"),
+                         run.get("attitude_law", "quaternion"), structure or run.get("structure"))
+
+
+def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
+    log = read_log(path, topics=("/nav", "/reference", "/motor_cmd"))
+    ctrl = controller_from_log(log, gains_path, structure)
+    navs = log.topic("/nav")
+    refs = {r.data["time_boot_ms"]: r.data for r in log.topic("/reference")}
+    cmds = {r.data["time_boot_ms"]: r.data["omega_rad_s"] for r in log.topic("/motor_cmd")}
+    if not navs:
+        raise LogError(f"{path}: the log holds no navigation samples (/nav)")
+    writer = None
+    if out_path is not None:
+        from fcstack.runtime.record import Recorder, open_log
+
+        writer = open_log(out_path, "replay", {**log.metadata["run"], "replayed_from": str(path),
+                                               "structure": ctrl.structure},
+                          {"vehicle.toml": log.attachments["vehicle.toml"],
+                           "gains.toml": ctrl.gains.source_text}, lockstep=True)
+        rec = Recorder(writer, True, ctrl)
+    n = compared = 0
+    max_diff = 0.0
+    sq = [0.0, 0.0, 0.0, 0.0]
+    missing_ref = 0
+    try:
+        for rec_nav in navs:
+            d = rec_nav.data
+            stamp = d["time_boot_ms"]
+            if stamp not in refs:
+                missing_ref += 1
+                continue
+            nav, refd = nav_from_record(d), refs[stamp]
+            ref = reference_from_record(refd)
+            t = float(refd.get("t_s", 0.0))
+            cmd = ctrl.step(nav, ref, t)
+            n += 1
+            if writer is not None:
+                rec.tap("step", t, (nav, ref, t, cmd))
+            logged = cmds.get(stamp)
+            if logged is None:
+                continue
+            compared += 1
+            for i in range(4):
+                diff = abs(cmd[i] - float(logged[i]))
+                if not math.isfinite(diff):
+                    diff = math.inf
+                max_diff = max(max_diff, diff)
+                sq[i] += diff * diff
+    finally:
+        if writer is not None:
+            writer.close()
+    out = {
+        "log": str(path),
+        "complete": log.complete,
+        "samples": n,
+        "compared": compared,
+        "max_abs_diff_rad_s": max_diff,
+        "rms_diff_rad_s": [math.sqrt(x / compared) if compared else 0.0 for x in sq],
+        "structure": ctrl.structure,
+        "gains": str(gains_path) if gains_path else "as logged",
+        "missing_reference": missing_ref,
+        "saturated_steps": ctrl.motors.saturated_count,
+    }
+    if out_path is not None:
+        out["written"] = str(out_path)
+    return out
+
+
+def format_replay(d: dict) -> str:
+    lines = [f"replay of {d['log']} ({'complete' if d['complete'] else 'cut short'})",
+             f"  samples replayed: {d['samples']}, compared with logged commands: {d['compared']}",
+             f"  max |difference|: {d['max_abs_diff_rad_s']:.6g} rad/s; rms per motor: "
+             + ", ".join(f"{x:.4g}" for x in d["rms_diff_rad_s"]),
+             f"  structure {d['structure']}, gains {d['gains']}"]
+    if d.get("written"):
+        lines.append(f"  replayed commands written to {d['written']}")
+    return "\n".join(lines)
+
