@@ -1,0 +1,72 @@
+"""The paper's cases A, B and C: the closed-loop bounds of the foundation issue."""
+
+import math
+
+import pytest
+
+from fcstack.cases import run_case
+from fcstack.params import load_gains, load_scenario, load_vehicle
+from fcstack.sim import case_a_metrics, case_b_metrics, run_scenario
+
+
+@pytest.fixture(scope="module")
+def vg():
+    return load_vehicle(), load_gains()
+
+
+def test_case_a_quaternion_tracks_through_90_deg_and_euler_baseline_diverges(vg):
+    summary, runs = run_case("A", *vg)
+    q, e = summary["quaternion"], summary["euler"]
+    assert q["xi_final"] < 1e-3
+    assert q["xi_max_10_20"] < 1e-2
+    assert not q["diverged"]
+    assert q["saturated_steps"] == 0
+    assert q["motor_max_rad_s"] < vg[0].omega_max_rad_s
+    assert e["diverged"] and e["diverged_at_s"] is not None
+    # every quaternion along the way is a unit quaternion
+    assert all(abs(sum(x * x for x in qq) - 1.0) < 1e-12 for qq in runs["quaternion"].trace.q)
+
+
+def test_euler_baseline_tracks_away_from_the_singularity(vg, tmp_path):
+    f = tmp_path / "low.toml"
+    f.write_text('name = "low"\nduration_s = 20.0\nmode = "attitude"\n[trajectory]\nkind = "pitch-sine"\n'
+                 'pitch_offset_rad = 0.5\n[initial]\nmotors = "thrust"\n')
+    m = case_a_metrics(run_scenario(*vg, load_scenario(f), "euler"))
+    assert not m["diverged"]
+    assert m["xi_max_10_20"] < 1e-3
+    assert m["xi_final"] < 1e-3
+
+
+@pytest.mark.long
+def test_case_b_bounds(vg):
+    summary, _ = run_case("B", *vg)
+    assert not summary["diverged"]
+    assert summary["pos_err_rms_m"] < 1.5
+    assert summary["pos_err_max_m"] < 3.0
+    assert summary["xi_max"] < 0.05
+    assert summary["saturated_steps"] == 0
+
+
+@pytest.mark.long
+def test_case_b_without_delays_and_disturbances(vg):
+    m = case_b_metrics(run_scenario(*vg, load_scenario("case-b-clean")))
+    assert not m["diverged"]
+    assert m["pos_err_rms_m"] < 0.5
+    # The remaining error is the pseudo-differentiator's lag: about speed * 2 zeta / wn_d.
+    speed = 10.6 * 0.25
+    assert m["pos_err_max_m"] < 1.2 * speed * 2 * 0.7 / 10.0
+
+
+@pytest.mark.long
+def test_case_c_improved_beats_traditional(vg):
+    summary, _ = run_case("C", *vg)
+    imp, trad = summary["improved"], summary["traditional"]
+    assert not imp["diverged"] and not trad["diverged"]
+    assert imp["pos_err_rms_m"] < trad["pos_err_rms_m"]
+    assert imp["vel_err_rms_m_s"] < trad["vel_err_rms_m_s"]
+
+
+def test_hover_with_trim_speeds_stays_put(vg):
+    r = run_scenario(*vg, load_scenario("hover"), duration_s=5.0)
+    assert max(math.dist(p, (0.0, 0.0, 0.0)) for p in r.trace.pos) < 1e-6
+    assert max(max(abs(c - vg[0].hover_omega_rad_s) for c in cmd) for cmd in r.commands) < 1e-3

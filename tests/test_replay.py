@@ -1,0 +1,72 @@
+"""Replay reproduces a logged run exactly with the logged configuration, and shows a what-if otherwise."""
+
+import pytest
+
+from fcstack.cases import run_case
+from fcstack.logs import LogError
+from fcstack.params import load_gains, load_scenario, load_vehicle
+from fcstack.replay import replay
+from fcstack.runtime.caselog import CaseLogs
+
+
+@pytest.fixture(scope="module")
+def case_b_log(tmp_path_factory):
+    vehicle, gains = load_vehicle(), load_gains()
+    sc = load_scenario("case-b")
+    path = tmp_path_factory.mktemp("logs") / "b.mcap"
+    logs = CaseLogs(str(path), "B", vehicle, gains, sc.source_text, sc.control_hz, sc.mode, sc.trajectory)
+    from fcstack.sim import run_scenario
+
+    rec = logs.recorder("B", "quaternion", "improved")
+    result = run_scenario(vehicle, gains, sc, duration_s=25.0, recorder=rec)  # through the first pulse
+    logs.close()
+    return path, result
+
+
+def test_replay_with_logged_configuration_is_exact(case_b_log):
+    path, result = case_b_log
+    r = replay(path)
+    assert r["complete"]
+    assert r["samples"] == r["compared"] == len(result.commands)
+    assert r["max_abs_diff_rad_s"] == 0.0
+
+
+def test_what_if_traditional_differs_and_is_written(case_b_log, tmp_path):
+    path, _ = case_b_log
+    out = tmp_path / "whatif.mcap"
+    r = replay(path, structure="traditional", out_path=out)
+    assert r["structure"] == "traditional"
+    assert r["max_abs_diff_rad_s"] > 0.01
+    again = replay(out)
+    assert again["max_abs_diff_rad_s"] == 0.0 and again["structure"] == "traditional"
+
+
+def test_what_if_other_gains(case_b_log, tmp_path):
+    from importlib import resources
+
+    text = resources.files("fcstack.data").joinpath("gains.toml").read_text()
+    g = tmp_path / "g.toml"
+    g.write_text(text.replace("wn_rad_s = [4.8, 4.8, 4.8]", "wn_rad_s = [6.0, 6.0, 6.0]"))
+    r = replay(case_b_log[0], gains_path=g)
+    assert r["max_abs_diff_rad_s"] > 0.0 and r["gains"] == str(g)
+
+
+def test_case_a_logs_replay_exactly(tmp_path):
+    vehicle, gains = load_vehicle(), load_gains()
+    sc = load_scenario("case-a")
+    logs = CaseLogs(str(tmp_path / "a.mcap"), "A", vehicle, gains, sc.source_text, sc.control_hz, sc.mode,
+                    sc.trajectory)
+    run_case("A", vehicle, gains, sc, logs.recorder)
+    logs.close()
+    assert len(logs.paths) == 2
+    for p in logs.paths:
+        assert replay(p)["max_abs_diff_rad_s"] == 0.0
+
+
+def test_replay_of_a_log_without_run_metadata_is_a_clear_error(tmp_path):
+    from fcstack.logs import FlightLogWriter
+
+    p = tmp_path / "bare.mcap"
+    FlightLogWriter(p, {}, {}, time_base="real time: monotonic clock").close()
+    with pytest.raises(LogError, match="run"):
+        replay(p)
