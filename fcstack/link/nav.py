@@ -1,0 +1,186 @@
+"""Navigation samples from the wire, and the board-side check of a motor command.
+
+``NavAssembler`` pairs ATTITUDE_QUATERNION and LOCAL_POSITION_NED carrying the same ``time_boot_ms``
+into one ``NavSample``. Anything unusable is dropped and counted by reason, never raised:
+non-finite values, a quaternion whose norm is off by more than ``QUAT_NORM_TOL`` (within it, the
+quaternion is renormalised), stamps going backwards, halves that never found their partner.
+
+A complete pair whose stamp equals the last completed sample is a lockstep re-send (the SITL repeats
+the pending sample after 100 ms without an answer): it comes back as ``Repeat`` so the caller re-sends
+the answer it already computed instead of stepping its controller again.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, fields
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fcstack.types import MotorCommand, NavSample
+
+QUAT_NORM_TOL = 1e-3
+ACTIVE_4_MOTORS = 0b1111
+
+_ATT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+_AOS_ID = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
+_isfinite = math.isfinite
+
+
+@dataclass(frozen=True, slots=True)
+class Repeat:
+    """The sample stamped ``time_boot_ms`` arrived again after it had already been completed."""
+
+    time_boot_ms: int
+
+
+@dataclass(slots=True)
+class NavCounters:
+    samples: int = 0  # NavSamples produced
+    repeats: int = 0  # Repeat results produced
+    non_finite: int = 0
+    bad_quaternion_norm: int = 0
+    backwards: int = 0  # stamp older than one already seen
+    unpaired: int = 0  # half replaced or made stale before its partner arrived
+    duplicate: int = 0  # same kind and same stamp as a half still waiting
+
+    def as_dict(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+class NavAssembler:
+    """Feed every received message to ``push``; other message types are ignored (return ``None``)."""
+
+    __slots__ = ("counters", "_att", "_pos", "_rep_att", "_rep_pos", "_newest_ms", "_last_ms")
+
+    def __init__(self) -> None:
+        self.counters = NavCounters()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all stamps (the other end restarted its clock); counters are kept."""
+        # Pending halves: (time_boot_ms, vec_a, vec_b) or None.
+        self._att: tuple | None = None
+        self._pos: tuple | None = None
+        # Which halves of a re-send of the last completed sample have arrived.
+        self._rep_att = False
+        self._rep_pos = False
+        self._newest_ms = -1  # newest stamp accepted so far
+        self._last_ms = -1  # stamp of the last completed sample
+
+    @property
+    def last_time_boot_ms(self) -> int | None:
+        """Stamp of the last completed sample."""
+        return self._last_ms if self._last_ms >= 0 else None
+
+    def push(self, msg: mavlink.MAVLink_message) -> NavSample | Repeat | None:
+        # The class attribute: STATUSTEXT and others have a payload field called ``id``.
+        msg_id = type(msg).id
+        if msg_id == _ATT_ID:
+            q0, q1, q2, q3 = msg.q1, msg.q2, msg.q3, msg.q4
+            p, q, r = msg.rollspeed, msg.pitchspeed, msg.yawspeed
+            if not (_isfinite(q0) and _isfinite(q1) and _isfinite(q2) and _isfinite(q3)
+                    and _isfinite(p) and _isfinite(q) and _isfinite(r)):
+                self.counters.non_finite += 1
+                return None
+            norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+            if abs(norm - 1.0) > QUAT_NORM_TOL:
+                self.counters.bad_quaternion_norm += 1
+                return None
+            # float32 on the wire: the norm is almost never exactly 1, so always divide.
+            q0, q1, q2, q3 = q0 / norm, q1 / norm, q2 / norm, q3 / norm
+            return self._half(True, msg.time_boot_ms, (q0, q1, q2, q3), (p, q, r))
+        if msg_id == _POS_ID:
+            x, y, z, vx, vy, vz = msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz
+            if not (_isfinite(x) and _isfinite(y) and _isfinite(z)
+                    and _isfinite(vx) and _isfinite(vy) and _isfinite(vz)):
+                self.counters.non_finite += 1
+                return None
+            return self._half(False, msg.time_boot_ms, (x, y, z), (vx, vy, vz))
+        return None
+
+    def _half(self, is_att: bool, t_ms: int, a: tuple, b: tuple) -> NavSample | Repeat | None:
+        c = self.counters
+        if t_ms == self._last_ms and self._newest_ms == t_ms:
+            return self._repeat_half(is_att, t_ms)
+        if t_ms < self._newest_ms or t_ms <= self._last_ms:
+            c.backwards += 1
+            return None
+        if self._rep_att or self._rep_pos:
+            # A re-send that never completed; the stream has moved on.
+            c.unpaired += 1
+            self._rep_att = self._rep_pos = False
+        self._newest_ms = t_ms
+        mine, other = (self._att, self._pos) if is_att else (self._pos, self._att)
+        if mine is not None:
+            if mine[0] == t_ms:
+                c.duplicate += 1
+            else:
+                c.unpaired += 1
+        if other is not None and other[0] == t_ms:
+            self._att = self._pos = None
+            self._last_ms = t_ms
+            c.samples += 1
+            if is_att:
+                return NavSample(t_ms, other[1], other[2], a, b)
+            return NavSample(t_ms, a, b, other[1], other[2])
+        if other is not None:
+            # Older than this stamp (newer ones are rejected above): its partner is not coming.
+            c.unpaired += 1
+            other = None
+        half = (t_ms, a, b)
+        if is_att:
+            self._att, self._pos = half, other
+        else:
+            self._pos, self._att = half, other
+        return None
+
+    def _repeat_half(self, is_att: bool, t_ms: int) -> Repeat | None:
+        c = self.counters
+        if is_att:
+            if self._rep_att:
+                c.duplicate += 1
+            self._rep_att = True
+        else:
+            if self._rep_pos:
+                c.duplicate += 1
+            self._rep_pos = True
+        if self._rep_att and self._rep_pos:
+            self._rep_att = self._rep_pos = False
+            c.repeats += 1
+            return Repeat(t_ms)
+        return None
+
+
+class CommandRejection(enum.Enum):
+    """Why a motor command was refused whole (the board never clamps)."""
+
+    WRONG_MESSAGE = "wrong_message"
+    BAD_ACTIVE_MASK = "bad_active_mask"
+    BAD_TIME = "bad_time"  # time_usec is not a whole number of milliseconds, so answers no sample
+    NON_FINITE = "non_finite"
+    NEGATIVE = "negative"
+    ABOVE_MAX = "above_max"
+
+
+def validate_motor_command(
+    msg: mavlink.MAVLink_message, omega_max_rad_s: float
+) -> MotorCommand | CommandRejection:
+    """Board side of the contract: an ACTUATOR_OUTPUT_STATUS is accepted whole or rejected whole."""
+    if type(msg).id != _AOS_ID:
+        return CommandRejection.WRONG_MESSAGE
+    if msg.active != ACTIVE_4_MOTORS:
+        return CommandRejection.BAD_ACTIVE_MASK
+    time_usec = msg.time_usec
+    if time_usec % 1000:
+        return CommandRejection.BAD_TIME
+    w1, w2, w3, w4 = msg.actuator[0], msg.actuator[1], msg.actuator[2], msg.actuator[3]
+    if not (_isfinite(w1) and _isfinite(w2) and _isfinite(w3) and _isfinite(w4)):
+        return CommandRejection.NON_FINITE
+    if w1 < 0.0 or w2 < 0.0 or w3 < 0.0 or w4 < 0.0:
+        return CommandRejection.NEGATIVE
+    if w1 > omega_max_rad_s or w2 > omega_max_rad_s or w3 > omega_max_rad_s or w4 > omega_max_rad_s:
+        return CommandRejection.ABOVE_MAX
+    return MotorCommand(time_usec // 1000, (w1, w2, w3, w4))
