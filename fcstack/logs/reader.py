@@ -1,0 +1,216 @@
+"""Read a flight log, complete or cut short by a crash.
+
+One sequential pass over the records (no footer needed): a file without footer, for instance from a
+killed process, yields every complete chunk and then ends in a short read; that is reported as
+``complete=False``, not as an error. CRCs are checked so a half-written chunk is never half-read.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.exceptions import InvalidMagic, McapError
+from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata
+from mcap.stream_reader import StreamReader
+from zstandard import ZstdError
+
+from fcstack.logs.errors import LogError
+from fcstack.logs.schema import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    META_FCSTACK,
+    RAW_TOPICS,
+)
+
+# A short or damaged tail shows up as any of these: EOF, struct, record length, CRC (ValueError),
+# zstd or lz4 (RuntimeError) decompression, or a huge bogus length.
+_TRUNCATION_ERRORS = (McapError, struct.error, ValueError, RuntimeError, ZstdError, MemoryError)
+_MAGIC = b"\x89MCAP0\r\n"
+_DIRECTION_OF = {topic: d for d, topic in RAW_TOPICS.items()}
+
+
+@dataclass(frozen=True, slots=True)
+class LogRecord:
+    log_time_ns: int
+    data: object  # the decoded JSON value (a dict for every fcstack topic)
+
+
+@dataclass(frozen=True, slots=True)
+class RawFrame:
+    log_time_ns: int
+    direction: str  # "rx" or "tx"
+    data: bytes
+
+
+@dataclass
+class FlightLog:
+    """A flight log in memory; every list is sorted by log time (ties keep write order)."""
+
+    path: Path
+    complete: bool
+    truncation: str  # why reading stopped early, "" for a complete file
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+    channels: dict[str, str] = field(default_factory=dict)  # topic -> message encoding
+    messages: dict[str, list[LogRecord]] = field(default_factory=dict)  # JSON topics
+    raw: dict[str, list[RawFrame]] = field(default_factory=lambda: {"rx": [], "tx": []})
+    counts: dict[str, int] = field(default_factory=dict)  # topic -> messages, loaded or not
+    spans: dict[str, tuple[int, int]] = field(default_factory=dict)  # topic -> first, last log time (ns)
+    start_ns: int | None = None  # first and last log time over all messages, loaded or not
+    end_ns: int | None = None
+
+    def topic(self, name: str) -> list[LogRecord]:
+        return self.messages.get(name, [])
+
+    @property
+    def events(self) -> list[LogRecord]:
+        return self.topic("/events")
+
+    @property
+    def info(self) -> dict[str, str]:
+        return self.metadata.get(META_FCSTACK, {})
+
+    @property
+    def time_base(self) -> str:
+        return self.info.get("time_base", "")
+
+    def raw_stream(self, direction: str) -> bytes:
+        """One direction's bytes in log-time order, ready for any MAVLink parser."""
+        return b"".join(f.data for f in self.raw[direction])
+
+
+def read_log(path: str | Path, topics: Iterable[str] | None = None) -> FlightLog:
+    """Load a flight log; LogError (one line) if it is missing, not MCAP, or not an fcstack log.
+
+    ``topics`` limits what is decoded and kept (e.g. ``["/events"]``); every message is still counted.
+    """
+    path = Path(path)
+    wanted = None if topics is None else frozenset(topics)
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_MAGIC))
+            _check_magic(path, head)
+            f.seek(0)
+            log = _read_records(path, f, wanted)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    _check_ours(log)
+    for records in log.messages.values():
+        records.sort(key=_log_time)
+    for frames in log.raw.values():
+        frames.sort(key=_log_time)
+    return log
+
+
+def _log_time(item) -> int:
+    return item.log_time_ns
+
+
+def _check_magic(path: Path, head: bytes) -> None:
+    if not head:
+        raise LogError(f"{path}: empty file (0 bytes), not a flight log")
+    if head != _MAGIC[: len(head)]:
+        raise LogError(f"{path}: not an MCAP file (bad magic bytes)")
+    if len(head) < len(_MAGIC):
+        raise LogError(f"{path}: MCAP file cut short inside its magic bytes ({len(head)} bytes)")
+
+
+def _read_records(path: Path, f, wanted: frozenset[str] | None) -> FlightLog:
+    log = FlightLog(path=path, complete=False, truncation="", metadata={}, attachments={})
+    channels: dict[int, Channel] = {}
+    seen_header = False
+    try:
+        for record in StreamReader(f, validate_crcs=True).records:
+            if isinstance(record, Message):
+                _add_message(log, channels, record, wanted)
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+                log.channels[record.topic] = record.message_encoding
+            elif isinstance(record, Metadata):
+                log.metadata[record.name] = dict(record.metadata)
+            elif isinstance(record, Attachment):
+                log.attachments[record.name] = bytes(record.data)
+            elif isinstance(record, Header):
+                seen_header = True
+            elif isinstance(record, Footer):
+                log.complete = True
+    except InvalidMagic:
+        log.complete = False
+        log.truncation = "bad magic bytes after the footer"
+    except _TRUNCATION_ERRORS as exc:
+        log.complete = False
+        log.truncation = f"file ends early or is damaged after {f.tell()} bytes ({_why(exc)})"
+    else:
+        if not log.complete:
+            log.truncation = "no footer"
+    if not seen_header and not log.metadata:
+        raise LogError(f"{path}: MCAP file cut short before its header ({f.tell()} bytes)")
+    return log
+
+
+def _why(exc: Exception) -> str:
+    name = type(exc).__name__
+    if isinstance(exc, struct.error) or name == "EndOfFile":
+        return "short read"
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{name}: {text}" if text else name
+
+
+def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted) -> None:
+    channel = channels.get(message.channel_id)
+    if channel is None:
+        return  # a message before its channel record: not written by a valid MCAP writer
+    topic = channel.topic
+    t = message.log_time
+    log.counts[topic] = log.counts.get(topic, 0) + 1
+    span = log.spans.get(topic)
+    log.spans[topic] = (t, t) if span is None else (min(span[0], t), max(span[1], t))
+    if log.start_ns is None or t < log.start_ns:
+        log.start_ns = t
+    if log.end_ns is None or t > log.end_ns:
+        log.end_ns = t
+    if wanted is not None and topic not in wanted:
+        return
+    direction = _DIRECTION_OF.get(topic)
+    if direction is not None:
+        log.raw[direction].append(RawFrame(message.log_time, direction, bytes(message.data)))
+        return
+    if channel.message_encoding == "json":
+        try:
+            data = json.loads(message.data)
+        except ValueError:
+            data = {"undecodable": bytes(message.data).hex()}
+    else:
+        data = bytes(message.data)
+    log.messages.setdefault(topic, []).append(LogRecord(message.log_time, data))
+
+
+def _check_ours(log: FlightLog) -> None:
+    own = log.metadata.get(META_FCSTACK)
+    if own is None:
+        if log.complete:
+            raise LogError(
+                f"{log.path}: MCAP file without fcstack metadata (no '{META_FCSTACK}' record): "
+                "not an fcstack flight log"
+            )
+        raise LogError(
+            f"{log.path}: MCAP file without fcstack metadata (no '{META_FCSTACK}' record; {log.truncation})"
+        )
+    if own.get("format") != FORMAT_NAME:
+        raise LogError(
+            f"{log.path}: '{META_FCSTACK}' metadata names format {own.get('format')!r}, not {FORMAT_NAME!r}"
+        )
+    try:
+        version = int(own.get("format_version", ""))
+    except ValueError:
+        raise LogError(f"{log.path}: '{META_FCSTACK}' metadata has no valid format_version") from None
+    if version > FORMAT_VERSION:
+        raise LogError(
+            f"{log.path}: log format version {version} is newer than this fcstack reads ({FORMAT_VERSION})"
+        )
+    if not own.get("time_base"):
+        raise LogError(f"{log.path}: '{META_FCSTACK}' metadata has no time_base")

@@ -1,0 +1,326 @@
+"""Flight log writer: the control loop enqueues, a background thread encodes and writes MCAP.
+
+The caller's ``write`` only appends a tuple to a deque (well under a microsecond); JSON encoding,
+compression and file I/O run on the writer thread. Objects handed to ``write`` are encoded later, so
+pass values that are not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
+
+Crash safety: metadata and attachments are written and flushed before the first message, and complete
+chunks are flushed every ``flush_interval_s`` (0.25 s), so a killed process loses at most that much plus
+one poll; ``fcstack.logs.reader`` recovers the rest of a file without footer.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import threading
+import time
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Self
+
+from mcap.writer import CompressionType, Writer
+
+from fcstack import __version__
+from fcstack.logs.encode import to_json_bytes
+from fcstack.logs.errors import LogError
+from fcstack.logs.metadata import fcstack_record, media_type, stringify
+from fcstack.logs.paths import default_log_path
+from fcstack.logs.schema import CHANNELS, EVENT_KINDS, META_FCSTACK, PROFILE, RAW_TOPICS
+
+__all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
+
+_CHUNK_SIZE = 4 << 20  # chunks are closed by the flush timer; this only bounds a burst
+# Messages encoded between voluntary GIL releases (sleep(0)): without them a waking control loop can
+# wait for the GIL until the 5 ms switch interval forces a handover; with them, about 8 x 15 us.
+_YIELD_EVERY = 8
+_MAX_ERROR_EVENTS = 10
+_U64 = 1 << 64
+
+
+@dataclass(frozen=True, slots=True)
+class LogStats:
+    """What ``close()`` reports: every enqueued message is either written or counted here."""
+
+    path: Path
+    messages: int  # written, including the writer's own events
+    dropped: int  # refused because the queue was full, or left behind by a failed writer
+    encode_errors: int  # messages that could not be encoded (reported in /events)
+    size_bytes: int
+    complete: bool  # the footer and summary were written
+    error: str  # "" unless writing failed
+
+
+class FlightLogWriter:
+    """Write one flight log. ``metadata`` maps record names to string maps, ``attachments`` names to bytes.
+
+    The time base ("lockstep: log time = navigation sample time" or "real time: monotonic clock", see
+    ``schema.TIME_BASE_*``) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
+    ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        metadata: Mapping[str, Mapping[str, str]] | None = None,
+        attachments: Mapping[str, bytes | str] | None = None,
+        *,
+        time_base: str | None = None,
+        command_line: str | None = None,
+        overwrite: bool = False,
+        queue_limit: int = 200_000,
+        flush_interval_s: float = 0.25,
+        poll_s: float = 0.01,
+        float_digits: int | None = None,
+    ) -> None:
+        self.path = Path(path)
+        records = stringify(metadata or {})
+        own = fcstack_record(records.pop(META_FCSTACK, {}), time_base, command_line)
+        blobs = _attachment_bytes(attachments or {})
+        try:
+            self._file = open(self.path, "wb" if overwrite else "xb")  # noqa: SIM115 (lives until close)
+        except FileExistsError:
+            raise LogError(f"{self.path}: file exists; a flight log is never overwritten") from None
+        except OSError as exc:
+            raise LogError(f"cannot create log {self.path}: {exc.strerror or exc}") from None
+
+        try:
+            codes = self._start(own, records, blobs)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                self._file.close()
+                if not overwrite:
+                    self.path.unlink()
+            raise LogError(f"cannot write log {self.path}: {exc.strerror or exc}") from None
+
+        self._codes = codes
+        self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
+        self._events_id = codes["/events"]
+        self._kinds = frozenset(EVENT_KINDS)
+        self._queue: deque = deque()
+        self._limit = int(queue_limit)
+        self._dropped = dict.fromkeys(codes.values(), 0)
+        self._sequence = dict.fromkeys(codes.values(), 0)
+        self._written = 0
+        self._encode_errors = 0
+        self._last_time_ns = 0
+        self._error = ""
+        self._flush_interval_s = float(flush_interval_s)
+        self._poll_s = float(poll_s)
+        self._float_digits = None if float_digits is None else int(float_digits)
+        self._stop = threading.Event()
+        self._close_lock = threading.Lock()
+        self._stats: LogStats | None = None
+        self._thread = threading.Thread(target=self._run, name="fcstack-log-writer", daemon=True)
+        self._thread.start()
+        atexit.register(self.close)
+
+    def _start(
+        self, own: dict[str, str], records: dict[str, dict[str, str]], blobs: dict[str, bytes]
+    ) -> dict:
+        """Header, metadata, attachments and channels, flushed before any message."""
+        self._mcap = Writer(self._file, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._mcap.start(profile=PROFILE, library=f"fcstack {__version__}")
+        self._mcap.add_metadata(META_FCSTACK, own)
+        for name, record in records.items():
+            self._mcap.add_metadata(name, record)
+        created_ns = time.time_ns()
+        for name, data in blobs.items():
+            self._mcap.add_attachment(created_ns, 0, name, media_type(name), data)
+        self._topic_of: dict[int, str] = {}
+        self._json: set[int] = set()
+        codes: dict[str, int] = {}
+        for spec in CHANNELS:
+            schema_id = 0
+            if spec.schema is not None:
+                schema_id = self._mcap.register_schema(spec.schema_name, "jsonschema", spec.schema_bytes())
+            cid = self._mcap.register_channel(spec.topic, spec.message_encoding, schema_id)
+            codes[spec.topic] = cid
+            self._topic_of[cid] = spec.topic
+            if spec.message_encoding == "json":
+                self._json.add(cid)
+        self._mcap.flush()  # a truncated file keeps its metadata and attachments
+        return codes
+
+    # -- caller side: cheap, no encoding, never blocks ------------------------------------------
+
+    def write(self, topic: str, log_time_ns: int, obj) -> None:
+        """Enqueue one message on a JSON topic (``/nav``, ``/control``, ...) or a raw topic (bytes)."""
+        try:
+            cid = self._codes[topic]
+        except KeyError:
+            raise self._rejected(f"unknown log topic {topic!r}") from None
+        q = self._queue
+        if len(q) < self._limit:
+            q.append((cid, log_time_ns, obj))
+        else:
+            self._dropped[cid] += 1
+
+    def write_raw(self, direction: str, log_time_ns: int, data: bytes) -> None:
+        """Enqueue raw MAVLink bytes, ``direction`` "rx" (received) or "tx" (sent)."""
+        try:
+            cid = self._raw_codes[direction]
+        except KeyError:
+            raise self._rejected(f"raw direction must be 'rx' or 'tx', not {direction!r}") from None
+        if type(data) is not bytes:
+            data = bytes(data)  # a reused receive buffer would change under the writer thread
+        q = self._queue
+        if len(q) < self._limit:
+            q.append((cid, log_time_ns, data))
+        else:
+            self._dropped[cid] += 1
+
+    def event(self, log_time_ns: int, kind: str, text: str, **fields) -> None:
+        """Enqueue an event on ``/events``; ``kind`` is one of arm, disarm, watchdog, rejected, info, error."""
+        if kind not in self._kinds:
+            raise LogError(f"event kind must be one of {', '.join(EVENT_KINDS)}, not {kind!r}")
+        self.write("/events", log_time_ns, (kind, str(text), fields))
+
+    @property
+    def error(self) -> str:
+        """Empty while writing works; otherwise why the writer thread stopped (later messages count as dropped)."""
+        return self._error
+
+    def _rejected(self, reason: str) -> LogError:
+        if self._stop.is_set():
+            return LogError(f"log {self.path} is closed")
+        return LogError(reason)
+
+    # -- closing ---------------------------------------------------------------------------------
+
+    def close(self) -> LogStats:
+        """Write what is queued, a final error event if anything was dropped, and the footer. Idempotent."""
+        with self._close_lock:
+            if self._stats is not None:
+                return self._stats
+            self._stop.set()
+            self._codes = {}
+            self._raw_codes = {}
+            self._thread.join()
+            atexit.unregister(self.close)
+            left = len(self._queue)  # only a failed writer, or a write racing close, leaves any
+            self._queue.clear()
+            try:
+                size = self.path.stat().st_size
+            except OSError:
+                size = 0
+            self._stats = LogStats(
+                path=self.path,
+                messages=self._written,
+                dropped=sum(self._dropped.values()) + left,
+                encode_errors=self._encode_errors,
+                size_bytes=size,
+                complete=not self._error,
+                error=self._error,
+            )
+            return self._stats
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- writer thread ---------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            next_flush = time.monotonic() + self._flush_interval_s
+            while not self._stop.is_set():
+                self._drain()
+                now = time.monotonic()
+                if now >= next_flush:
+                    time.sleep(0)  # the flush holds the GIL for about 1 ms: start it with a fresh slice
+                    self._mcap.flush()
+                    next_flush = now + self._flush_interval_s
+                self._stop.wait(self._poll_s)
+            self._drain()
+            self._write_summary_event()
+            self._mcap.finish()
+            self._file.close()
+        except Exception as exc:  # noqa: BLE001 (disk full, file gone: report via error/close(), keep flying)
+            self._error = f"writing {self.path} failed: {type(exc).__name__}: {exc}"
+            self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
+            with contextlib.suppress(OSError, ValueError):
+                self._file.close()
+
+    def _drain(self) -> None:
+        q = self._queue
+        pop = q.popleft
+        n = 0
+        while q:
+            self._add(*q[0])
+            pop()  # only once written: after a failure the message still counts as dropped
+            n += 1
+            if n % _YIELD_EVERY == 0:
+                time.sleep(0)
+
+    def _add(self, cid: int, log_time_ns, obj) -> None:
+        when = self._last_time_ns  # the error event's time when the message's own is unusable
+        try:
+            if type(log_time_ns) is not int:
+                log_time_ns = int(log_time_ns)
+            if not 0 <= log_time_ns < _U64:
+                raise ValueError(f"log time {log_time_ns} ns is outside 0..2^64")
+            when = log_time_ns
+            if cid == self._events_id and type(obj) is tuple:
+                kind, text, fields = obj
+                obj = {"kind": kind, "text": text, "fields": fields}
+            data = to_json_bytes(obj, self._float_digits) if cid in self._json else _as_bytes(obj)
+        except (TypeError, ValueError, OverflowError, RecursionError) as exc:
+            self._encode_errors += 1
+            if self._encode_errors <= _MAX_ERROR_EVENTS:
+                self._own_event(
+                    "error",
+                    f"cannot log a message on {self._topic_of[cid]}: {exc}",
+                    {"topic": self._topic_of[cid]},
+                    when,
+                )
+            return
+        self._put(cid, log_time_ns, data)
+
+    def _put(self, cid: int, log_time_ns: int, data: bytes) -> None:
+        seq = self._sequence[cid]
+        self._sequence[cid] = (seq + 1) & 0xFFFFFFFF
+        self._mcap.add_message(cid, log_time_ns, data, log_time_ns, seq)
+        self._written += 1
+        self._last_time_ns = max(self._last_time_ns, log_time_ns)
+
+    def _own_event(self, kind: str, text: str, fields: dict, log_time_ns: int | None = None) -> None:
+        body = {"kind": kind, "text": text, "fields": fields}
+        when = self._last_time_ns if log_time_ns is None else log_time_ns
+        self._put(self._events_id, when, to_json_bytes(body))
+
+    def _write_summary_event(self) -> None:
+        dropped = {self._topic_of[c]: n for c, n in self._dropped.items() if n}
+        total = sum(dropped.values())
+        if total or self._encode_errors:
+            text = f"log writer lost {total} message(s) to a full queue and {self._encode_errors} to encoding"
+            self._own_event(
+                "error",
+                text,
+                {"dropped": total, "dropped_by_topic": dropped, "encode_errors": self._encode_errors},
+            )
+
+
+def _attachment_bytes(attachments: Mapping[str, bytes | str]) -> dict[str, bytes]:
+    out = {}
+    for name, data in attachments.items():
+        if isinstance(data, str):
+            data = data.encode()
+        elif isinstance(data, (bytearray, memoryview)):
+            data = bytes(data)
+        elif not isinstance(data, bytes):
+            raise LogError(f"attachment {name!r} must be bytes or text, not {type(data).__name__}")
+        out[str(name)] = data
+    return out
+
+
+def _as_bytes(obj) -> bytes:
+    if isinstance(obj, bytes):
+        return obj
+    if isinstance(obj, (bytearray, memoryview)):
+        return bytes(obj)
+    raise TypeError(f"a raw MAVLink channel takes bytes, not {type(obj).__name__}")

@@ -1,0 +1,343 @@
+"""Every topic, the metadata and the attachments survive a write and a read; messages match their schemas."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fcstack.logs import (
+    TIME_BASE_LOCKSTEP,
+    FlightLogWriter,
+    LogError,
+    params_metadata,
+    read_log,
+)
+from fcstack.logs.schema import CHANNEL_BY_TOPIC, CHANNELS, EVENT_KINDS
+from fcstack.types import NavSample
+
+VEHICLE = {
+    "name": "paper-quadrotor",
+    "mass_kg": 2.605,
+    "rotor": {"kt_n_s2": 2.63e-5, "omega_max_rad_s": 1000.0},
+}
+GAINS = {"structure": "improved", "position": {"outer": {"wn_rad_s": [0.05, 0.05, 0.05]}}}
+ATTACHMENTS = {
+    "vehicle.toml": b'name = "paper-quadrotor"\nmass_kg = 2.605\n',
+    "gains.toml": "structure = 1\n",
+}
+
+NAV = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
+SAMPLES = {
+    "/nav": {
+        "time_boot_ms": 8,
+        "pos_ned_m": [1.5, 2.5, -3.5],
+        "vel_ned_m_s": [0.0, 0.0, 0.0],
+        "q_body_to_ned": [0.5, 0.5, 0.5, 0.5],
+        "omega_body_rad_s": [0.0, 1.0, 2.0],
+    },
+    "/reference": {
+        "pos_ned_m": [0.0, 0.0, -10.0],
+        "vel_ned_m_s": [1.0, 0.0, 0.0],
+        "yaw_rad": 0.5,
+        "phase": "climb",
+    },
+    "/control": {"time_boot_ms": 8, "thrust_n": 25.5, "e_pos_ned_m": [0.1, 0.2, 0.3], "omega_cmd": [1.0] * 4},
+    "/motor_cmd": {"time_boot_ms": 8, "omega_rad_s": [500.0, 501.0, 502.0, 503.0], "saturated": True},
+    "/motor_rpm": {"index": 2, "rpm": 4774.6, "omega_rad_s": 500.0},
+    "/link": {"rx_messages": 1200, "tx_messages": 600, "rejected": 0, "rtt_ms": 0.4},
+}
+RAW = {"rx": [b"\xfd\x1c\x00\x00\x01\x01\x01\x1f\x00\x00" + bytes(30), b"\xfd\x09"], "tx": [bytes(range(40))]}
+
+
+def _write_all(path):
+    metadata = {
+        "vehicle": params_metadata("paper-quadrotor", VEHICLE),
+        "gains": params_metadata("default", GAINS),
+    }
+    with FlightLogWriter(
+        path, metadata, ATTACHMENTS, time_base=TIME_BASE_LOCKSTEP, command_line="fcstack fly x"
+    ) as w:
+        w.event(1_000_000, "arm", "armed", ack="accepted")
+        for i in range(3):
+            t = (i + 1) * 4_000_000
+            for topic, obj in SAMPLES.items():
+                w.write(topic, t, obj)
+            w.write_raw("rx", t, RAW["rx"][0])
+            w.write_raw("tx", t + 1000, bytearray(RAW["tx"][0]))
+        w.write_raw("rx", 20_000_000, memoryview(RAW["rx"][1]))
+        w.write("/nav", 24_000_000, NAV)
+        for kind in EVENT_KINDS:
+            w.event(30_000_000, kind, f"a {kind} event", n=1)
+    return w.close()
+
+
+def test_every_topic_round_trips(tmp_path):
+    stats = _write_all(tmp_path / "a.mcap")
+    log = read_log(tmp_path / "a.mcap")
+    assert log.complete and log.truncation == ""
+    assert stats.complete and stats.dropped == 0 and stats.encode_errors == 0
+    assert stats.messages == 3 * (len(SAMPLES) + 2) + 1 + 1 + 1 + len(EVENT_KINDS)
+    for topic, obj in SAMPLES.items():
+        got = log.topic(topic)
+        assert [r.log_time_ns for r in got[:3]] == [4_000_000, 8_000_000, 12_000_000]
+        assert all(r.data == obj for r in got[:3]), topic
+    nav = log.topic("/nav")[-1]
+    assert nav.log_time_ns == 24_000_000
+    assert nav.data == {
+        "time_boot_ms": 4,
+        "pos_ned_m": [1.0, -2.0, -10.0],
+        "vel_ned_m_s": [0.1, 0.2, -0.3],
+        "q_body_to_ned": [1.0, 0.0, 0.0, 0.0],
+        "omega_body_rad_s": [0.01, -0.02, 0.03],
+    }
+    assert [f.data for f in log.raw["rx"]] == [RAW["rx"][0]] * 3 + [RAW["rx"][1]]
+    assert [f.data for f in log.raw["tx"]] == [RAW["tx"][0]] * 3
+    assert log.raw_stream("rx") == RAW["rx"][0] * 3 + RAW["rx"][1]
+    assert all(f.direction == "tx" for f in log.raw["tx"])
+    kinds = [e.data["kind"] for e in log.events]
+    assert kinds == ["arm", *EVENT_KINDS]
+    assert log.events[0].data == {"kind": "arm", "text": "armed", "fields": {"ack": "accepted"}}
+    assert {c.topic: c.message_encoding for c in CHANNELS} == log.channels
+
+
+def test_metadata_and_attachments_read_back(tmp_path):
+    _write_all(tmp_path / "a.mcap")
+    log = read_log(tmp_path / "a.mcap")
+    own = log.metadata["fcstack"]
+    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "1"
+    assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
+    assert own["command_line"] == "fcstack fly x"
+    assert own["version"]
+    vehicle = log.metadata["vehicle"]
+    assert vehicle["name"] == "paper-quadrotor"
+    assert float(vehicle["rotor.kt_n_s2"]) == 2.63e-5
+    assert json.loads(log.metadata["gains"]["position.outer.wn_rad_s"]) == [0.05, 0.05, 0.05]
+    assert log.metadata["gains"]["structure"] == "improved"
+    assert log.attachments == {"vehicle.toml": ATTACHMENTS["vehicle.toml"], "gains.toml": b"structure = 1\n"}
+
+
+def test_messages_sorted_by_log_time_even_if_written_out_of_order(tmp_path):
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for t in (30, 10, 20, 10):
+            w.write("/link", t, {"t": t})
+    assert [r.data["t"] for r in read_log(tmp_path / "a.mcap").topic("/link")] == [10, 10, 20, 30]
+
+
+def test_non_finite_and_numpy_values_are_written_as_strict_json(tmp_path):
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        w.write(
+            "/control",
+            1,
+            {"a": math.nan, "b": [1.0, math.inf], "c": np.array([1.5, np.nan]), "d": np.float32(2)},
+        )
+    log = read_log(tmp_path / "a.mcap")
+    assert log.topic("/control")[0].data == {"a": None, "b": [1.0, None], "c": [1.5, None], "d": 2.0}
+
+
+def test_unencodable_message_is_reported_not_silently_lost(tmp_path):
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        w.write("/control", 5, {"x": object()})
+        w.write("/nav", -1, SAMPLES["/nav"])
+        w.write("/control", 6, {"x": 1.0})
+    stats = w.close()
+    assert stats.encode_errors == 2 and stats.dropped == 0
+    log = read_log(tmp_path / "a.mcap")
+    assert log.topic("/control")[0].data == {"x": 1.0}
+    errors = [e.data for e in log.events if e.data["kind"] == "error"]
+    assert "/control" in errors[0]["text"] and "/nav" in errors[1]["text"]
+    assert errors[-1]["fields"]["encode_errors"] == 2
+
+
+# A small JSON Schema checker for the keywords the log schemas use (no extra dependency).
+_TYPES = {
+    "object": lambda v: isinstance(v, dict),
+    "array": lambda v: isinstance(v, list),
+    "string": lambda v: isinstance(v, str),
+    "boolean": lambda v: isinstance(v, bool),
+    "integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "number": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+    "null": lambda v: v is None,
+}
+_KEYWORDS = {
+    "$schema",
+    "title",
+    "description",
+    "type",
+    "properties",
+    "required",
+    "additionalProperties",
+    "items",
+    "minItems",
+    "maxItems",
+    "enum",
+    "anyOf",
+    "minimum",
+    "maximum",
+}
+
+
+def _violations(schema: dict, value, where: str = "$") -> list[str]:
+    unknown = set(schema) - _KEYWORDS
+    if unknown:
+        return [f"{where}: schema uses unchecked keywords {sorted(unknown)}"]
+    out: list[str] = []
+    if "type" in schema:
+        types = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
+        if not any(_TYPES[t](value) for t in types):
+            return [f"{where}: {value!r} is not {types}"]
+    if "enum" in schema and value not in schema["enum"]:
+        out.append(f"{where}: {value!r} not in {schema['enum']}")
+    if "anyOf" in schema and all(_violations(s, value, where) for s in schema["anyOf"]):
+        out.append(f"{where}: {value!r} matches none of anyOf")
+    if "minimum" in schema and value < schema["minimum"]:
+        out.append(f"{where}: {value} < {schema['minimum']}")
+    if "maximum" in schema and value > schema["maximum"]:
+        out.append(f"{where}: {value} > {schema['maximum']}")
+    if isinstance(value, list):
+        if len(value) < schema.get("minItems", 0) or len(value) > schema.get("maxItems", len(value)):
+            out.append(f"{where}: {len(value)} items")
+        for i, item in enumerate(value):
+            out += _violations(schema.get("items", {}), item, f"{where}[{i}]")
+    if isinstance(value, dict):
+        props = schema.get("properties", {})
+        out += [f"{where}: missing {k!r}" for k in schema.get("required", []) if k not in value]
+        extra = schema.get("additionalProperties", True)
+        for key, item in value.items():
+            if key in props:
+                out += _violations(props[key], item, f"{where}.{key}")
+            elif extra is False:
+                out.append(f"{where}: unexpected {key!r}")
+            elif isinstance(extra, dict):
+                out += _violations(extra, item, f"{where}.{key}")
+    return out
+
+
+def test_every_message_written_matches_its_schema(tmp_path):
+    _write_all(tmp_path / "a.mcap")
+    log = read_log(tmp_path / "a.mcap")
+    assert set(log.messages) == {c.topic for c in CHANNELS if c.schema is not None}
+    for topic, records in log.messages.items():
+        schema = CHANNEL_BY_TOPIC[topic].schema
+        for r in records:
+            assert _violations(schema, r.data) == [], topic
+
+
+@pytest.mark.parametrize(
+    ("topic", "bad"),
+    [
+        ("/nav", {**SAMPLES["/nav"], "q_body_to_ned": [1.0, 0.0, 0.0]}),
+        ("/motor_cmd", {"time_boot_ms": 1, "omega_rad_s": [1.0] * 4}),
+        ("/control", {"gain": "high"}),
+        ("/events", {"kind": "crash", "text": "", "fields": {}}),
+        ("/motor_rpm", {"index": 4, "rpm": 1.0, "omega_rad_s": 0.1}),
+    ],
+)
+def test_schemas_reject_malformed_messages(topic, bad):
+    assert _violations(CHANNEL_BY_TOPIC[topic].schema, bad)
+
+
+def test_schemas_are_json_schema_documents():
+    for spec in CHANNELS:
+        if spec.schema is None:
+            assert spec.message_encoding == "mavlink2" and spec.schema_bytes() == b""
+            continue
+        doc = json.loads(spec.schema_bytes())
+        assert doc["type"] == "object" and doc["$schema"].startswith("https://json-schema.org/")
+        assert spec.message_encoding == "json" and spec.schema_name.startswith("fcstack.")
+
+
+def test_writer_refuses_bad_calls_with_log_errors(tmp_path):
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        with pytest.raises(LogError, match="unknown log topic '/bogus'"):
+            w.write("/bogus", 0, {})
+        with pytest.raises(LogError, match="'rx' or 'tx'"):
+            w.write_raw("up", 0, b"")
+        with pytest.raises(LogError, match="event kind must be one of"):
+            w.event(0, "crash", "boom")
+    with pytest.raises(LogError, match="is closed"):
+        w.write("/nav", 0, SAMPLES["/nav"])
+    with pytest.raises(LogError, match="is closed"):
+        w.event(0, "info", "late")
+    with pytest.raises(LogError, match="never overwritten"):
+        FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP)
+    with pytest.raises(LogError, match="no time base"):
+        FlightLogWriter(tmp_path / "b.mcap")
+    with pytest.raises(LogError, match="cannot create log"):
+        FlightLogWriter(tmp_path / "missing" / "c.mcap", time_base=TIME_BASE_LOCKSTEP)
+    assert not (tmp_path / "b.mcap").exists()
+
+
+def test_time_base_may_come_from_metadata_and_close_is_idempotent(tmp_path):
+    w = FlightLogWriter(
+        tmp_path / "a.mcap", {"fcstack": {"time_base": "real time: monotonic clock", "kind": "fly"}}
+    )
+    first = w.close()
+    assert w.close() is first and first.complete and first.messages == 0
+    assert first.size_bytes == (tmp_path / "a.mcap").stat().st_size
+    log = read_log(tmp_path / "a.mcap")
+    assert log.complete and log.time_base == "real time: monotonic clock" and log.info["kind"] == "fly"
+
+
+def test_full_queue_is_counted_and_reported(tmp_path):
+    # The writer thread sleeps (long poll) while the queue of 5 fills up.
+    w = FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP, queue_limit=5, poll_s=30.0)
+    for i in range(100):
+        w.write("/link", i, {"i": i})
+    stats = w.close()
+    log = read_log(tmp_path / "a.mcap")
+    written = [r.data["i"] for r in log.topic("/link")]
+    assert len(written) + stats.dropped == 100
+    assert stats.dropped >= 90
+    final = log.events[-1].data
+    assert final["kind"] == "error" and final["fields"]["dropped"] == stats.dropped
+    assert final["fields"]["dropped_by_topic"] == {"/link": stats.dropped}
+
+
+def test_a_log_that_cannot_be_written_at_start_is_a_log_error():
+    with pytest.raises(LogError, match="cannot write log /dev/full: No space left on device"):
+        FlightLogWriter("/dev/full", time_base=TIME_BASE_LOCKSTEP, overwrite=True)
+
+
+def test_a_write_failure_mid_flight_is_reported_and_counted(tmp_path, monkeypatch):
+    w = FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=30.0)
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(w._mcap, "add_message", disk_full)
+    for i in range(10):
+        w.write("/link", i, {"i": i})
+    stats = w.close()
+    assert not stats.complete and stats.error == w.error
+    assert "No space left on device" in stats.error
+    assert stats.dropped == 10 and stats.messages == 0
+
+
+def test_reading_selected_topics_still_counts_all(tmp_path):
+    _write_all(tmp_path / "a.mcap")
+    full = read_log(tmp_path / "a.mcap")
+    part = read_log(tmp_path / "a.mcap", topics=["/nav", "/mavlink/tx"])
+    assert set(part.messages) == {"/nav"} and part.raw["rx"] == [] and len(part.raw["tx"]) == 3
+    assert part.topic("/nav") == full.topic("/nav")
+    assert part.counts == full.counts and part.counts["/mavlink/rx"] == 4 and part.counts["/events"] == 7
+    assert (part.start_ns, part.end_ns) == (full.start_ns, full.end_ns) == (1_000_000, 30_000_000)
+
+
+def test_a_complete_log_is_indexed_for_seeking_readers(tmp_path):
+    from mcap.reader import make_reader
+
+    _write_all(tmp_path / "a.mcap")
+    with open(tmp_path / "a.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.id: c.topic for c in summary.channels.values()}
+        counts = {topics[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
+        assert counts == read_log(tmp_path / "a.mcap").counts
+        assert {s.encoding for s in summary.schemas.values()} == {"jsonschema"}
+        nav = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=["/nav"])]
+        assert nav[0] == SAMPLES["/nav"] and len(nav) == 4
+        assert {m.name for m in reader.iter_metadata()} == {"fcstack", "vehicle", "gains"}
+        assert {a.name for a in reader.iter_attachments()} == set(ATTACHMENTS)
