@@ -79,6 +79,7 @@ class Gains:
     diff_zeta: float
     heading_min_speed_m_s: float
     analytic_reference_derivatives: bool
+    attitude_gains_body_axes: bool = True
     name: str = "gains"
     source_text: str = field(default="", repr=False, compare=False)
 
@@ -310,6 +311,7 @@ def load_gains(path: str | Path | None = None, *, text: str | None = None, label
         diff_zeta=diff.number("zeta", positive=True),
         heading_min_speed_m_s=opt.number("heading_min_speed_m_s", 0.05, nonneg=True),
         analytic_reference_derivatives=opt.boolean("analytic_reference_derivatives", False),
+        attitude_gains_body_axes=opt.boolean("attitude_gains_body_axes", True),
         name=top.string("name", "gains"),
         source_text=text,
     )

@@ -160,5 +160,6 @@ def attitude_error_xi(q: Quat, q_com: Quat) -> float:
     for small errors.
     """
     e = qmul(qconj(q_com), q)
-    s2 = min(1.0, e[1] * e[1] + e[2] * e[2] + e[3] * e[3])
-    return 2.0 * s2 / (1.0 + math.sqrt(1.0 - s2))
+    s2 = e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
+    n2 = s2 + e[0] * e[0]  # |e|^2, 1 up to round-off; dividing by it keeps xi exact near 180 deg too
+    return min(2.0, 2.0 * s2 / (n2 + abs(e[0]) * math.sqrt(n2)))

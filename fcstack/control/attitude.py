@@ -16,13 +16,23 @@ class AttitudeOuter:
     2-4 are omega_ctrl (tau = (0, omega)). The gains are applied factored: K_p3 e = H^-1 (A322 e +
     diag(0, alpha_2) e) and K_I3 i = H^-1 diag(0, alpha_1) i, with H^-1 = 2 Q^T.
 
+    Where the alphas act: eqs. 35-36 put diag(0, alpha) on the raw quaternion components (b, c, d)
+    and then drop row 1 of tau (tau_0 = 0 is not a control). That is exact at the identity, but away
+    from it the gain about the nominal attitude's own rotation axis shrinks by cos^2(angle / 2): half
+    the requested bandwidth at Case A's 90 deg pitch, none at 180 deg. With ``body_axes`` (the default)
+    the alphas act after H^-1, on the body-axis error: K_p3 = H^-1 A322 + diag(0, alpha_2) H^-1,
+    K_I3 = diag(0, alpha_1) H^-1, identical to eqs. 35-36 at the identity, and the linearized error has
+    the requested eigenvalues at every nominal attitude. ``body_axes=False`` applies eqs. 35-36 as
+    printed.
+
     Double cover: the command is put in the hemisphere of the nominal quaternion the gains are built
     from, and the sensed quaternion in the hemisphere of the command, before differencing. Flipping only
     the command against unflipped gains would turn the feedback positive.
     """
 
-    def __init__(self, gains: LoopGains, diff_wn: float, diff_zeta: float, dt_s: float):
+    def __init__(self, gains: LoopGains, diff_wn: float, diff_zeta: float, dt_s: float, body_axes: bool = True):
         self.a1, self.a2, self.dt = gains.alpha1, gains.alpha2, dt_s
+        self.body_axes = body_axes
         self.diff = Differentiator(4, diff_wn, diff_zeta, dt_s)
         self.reset()
 
@@ -50,17 +60,31 @@ class AttitudeOuter:
                 integ[i] += err[i] * dt
         e0, e1, e2, e3 = err
         a1, a2 = self.a1, self.a2
-        # y = (A322 - A_cl32) e - A_cl31 int e; then omega_ctrl = -(rows 2-4 of 2 Q^T y)
-        y0 = 0.5 * (-p * e1 - q * e2 - r * e3)
-        y1 = 0.5 * (p * e0 + r * e2 - q * e3) + a2[0] * e1 + a1[0] * integ[1]
-        y2 = 0.5 * (q * e0 - r * e1 + p * e3) + a2[1] * e2 + a1[1] * integ[2]
-        y3 = 0.5 * (r * e0 + q * e1 - p * e2) + a2[2] * e3 + a1[2] * integ[3]
+        # u = A322 e (eq. 29); rows 2-4 of 2 Q^T x below are the body-axis part of H^-1 x.
+        u0 = 0.5 * (-p * e1 - q * e2 - r * e3)
+        u1 = 0.5 * (p * e0 + r * e2 - q * e3)
+        u2 = 0.5 * (q * e0 - r * e1 + p * e3)
+        u3 = 0.5 * (r * e0 + q * e1 - p * e2)
+        i0, i1, i2, i3 = integ
+        if self.body_axes:
+            # omega_ctrl = -[H^-1 A322 e] - alpha_2 . [H^-1 e] - alpha_1 . [H^-1 int e]
+            cx = 2.0 * (-b * u0 + a * u1 + d * u2 - c * u3) + a2[0] * 2.0 * (-b * e0 + a * e1 + d * e2 - c * e3) \
+                + a1[0] * 2.0 * (-b * i0 + a * i1 + d * i2 - c * i3)
+            cy = 2.0 * (-c * u0 - d * u1 + a * u2 + b * u3) + a2[1] * 2.0 * (-c * e0 - d * e1 + a * e2 + b * e3) \
+                + a1[1] * 2.0 * (-c * i0 - d * i1 + a * i2 + b * i3)
+            cz = 2.0 * (-d * u0 + c * u1 - b * u2 + a * u3) + a2[2] * 2.0 * (-d * e0 + c * e1 - b * e2 + a * e3) \
+                + a1[2] * 2.0 * (-d * i0 + c * i1 - b * i2 + a * i3)
+        else:
+            # eqs. 35-36 as printed: y = (A322 - A_cl32) e - A_cl31 int e, omega_ctrl = -rows 2-4 of H^-1 y
+            y0 = u0
+            y1 = u1 + a2[0] * e1 + a1[0] * i1
+            y2 = u2 + a2[1] * e2 + a1[1] * i2
+            y3 = u3 + a2[2] * e3 + a1[2] * i3
+            cx = 2.0 * (-b * y0 + a * y1 + d * y2 - c * y3)
+            cy = 2.0 * (-c * y0 - d * y1 + a * y2 + b * y3)
+            cz = 2.0 * (-d * y0 + c * y1 - b * y2 + a * y3)
         self.omega_nom = (p, q, r)
-        self.omega_com = (
-            p - 2.0 * (-b * y0 + a * y1 + d * y2 - c * y3),
-            q - 2.0 * (-c * y0 - d * y1 + a * y2 + b * y3),
-            r - 2.0 * (-d * y0 + c * y1 - b * y2 + a * y3),
-        )
+        self.omega_com = (p - cx, q - cy, r - cz)
         return self.omega_com
 
 

@@ -95,6 +95,13 @@ class MotorAllocation:
             sat = True
         if wt > w_max:
             wt, sat = w_max, True
+        # Anything this large saturates anyway; capping it keeps 0 * inf out of the scaling below.
+        lim = 4.0 * w_max
+        big = max(abs(mx), abs(my))
+        if big > lim:
+            mx, my, sat = mx * (lim / big), my * (lim / big), True
+        if abs(mz) > lim:
+            mz, sat = math.copysign(lim, mz), True
         base = (wt, wt, wt, wt)
         rp = [_SX[i] * mx + _SY[i] * my for i in range(4)]
         yaw = [_SZ[i] * mz for i in range(4)]

@@ -14,7 +14,7 @@ from fcstack.control.euler import EulerAttitudeOuter
 from fcstack.control.motors import MotorAllocation
 from fcstack.control.position import PositionAllocation, PositionInner, PositionOuter
 from fcstack.params import Gains, Vehicle
-from fcstack.quat import quat_from_euler, same_hemisphere
+from fcstack.quat import euler_from_quat, quat_from_euler, same_hemisphere
 from fcstack.types import NavSample, Quat, Reference
 
 
@@ -44,7 +44,7 @@ class TlcController:
         self.pos_inner = PositionInner(vehicle, g.position_inner, g.diff_velocity_wn, z, dt)
         self.alloc_com = PositionAllocation(vehicle, g.heading_min_speed_m_s)
         self.alloc_nom = PositionAllocation(vehicle, g.heading_min_speed_m_s)
-        self.att_outer = AttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt)
+        self.att_outer = AttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt, g.attitude_gains_body_axes)
         self.euler_outer = EulerAttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt)
         self.att_inner = AttitudeInner(vehicle, g.attitude_inner, g.diff_rate_wn, z, dt)
         self.motors = MotorAllocation(vehicle)
@@ -86,7 +86,8 @@ class TlcController:
             omega_com = outer.step(nav.q_body_to_ned, q_com, q_nom, integrate)
         else:
             outer = self.euler_outer
-            omega_com = outer.step(nav.q_body_to_ned, ref.euler_rad, integrate)
+            euler_com = ref.euler_rad if ref.euler_rad is not None else euler_from_quat(q_com)
+            omega_com = outer.step(nav.q_body_to_ned, euler_com, integrate)
         omega_in = omega_com if self.improved else outer.omega_nom
         m_com = self.att_inner.step(nav.omega_body_rad_s, omega_com, omega_in, integrate)
         out = self.motors.allocate(m_com, thrust, nav.omega_body_rad_s, self.last_rad_s)
