@@ -130,7 +130,14 @@ def test_outer_hot_path_equals_full_gain_matrices(q_nom, w_nom, a1, a2, err, int
 
 @given(unit_quaternions(), unit_quaternions(), rates)
 def test_outer_is_blind_to_quaternion_signs(q_nom, q_sen, w_nom):
-    """q and -q are one attitude: flipping the sensed or the commanded quaternion changes nothing."""
+    """q and -q are one attitude: flipping the sensed or the commanded quaternion changes nothing.
+
+    Exactly 180 deg apart (<q_sen, q_com> = 0) both turning directions are equally right, so the sign
+    picks one: that single case is left out.
+    """
+    from hypothesis import assume
+
+    assume(abs(sum(a * b for a, b in zip(q_nom, q_sen))) > 1e-9)
     a1, a2 = (0.64, 0.64, 0.64), (2.26, 2.26, 2.26)
     q_com = q_nom
     ref = outer_at(q_nom, w_nom, a1, a2).step(q_sen, q_com, q_nom, integrate=False)
