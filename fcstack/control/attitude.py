@@ -44,16 +44,16 @@ class AttitudeOuter:
         self.omega_nom: Vec3 = (0.0, 0.0, 0.0)
         self.omega_com: Vec3 = (0.0, 0.0, 0.0)
 
-    def step(self, q_sen: Quat, q_com: Quat, q_nom: Quat, integrate: bool) -> Vec3:
+    def step(self, q_sen: Quat, q_com: Quat, q_nom: Quat, integrate: bool, periods: int = 1) -> Vec3:
         a, b, c, d = q_nom
         if a * q_com[0] + b * q_com[1] + c * q_com[2] + d * q_com[3] < 0.0:
             q_com = (-q_com[0], -q_com[1], -q_com[2], -q_com[3])
         if q_sen[0] * q_com[0] + q_sen[1] * q_com[1] + q_sen[2] * q_com[2] + q_sen[3] * q_com[3] < 0.0:
             q_sen = (-q_sen[0], -q_sen[1], -q_sen[2], -q_sen[3])
         self.q_com = q_com
-        q_dot = self.diff.step(q_nom)
+        q_dot = self.diff.step(q_nom, periods)
         p, q, r = rates_from_quat_derivative(q_nom, q_dot)
-        err, integ, dt = self.err, self.integ, self.dt
+        err, integ, dt = self.err, self.integ, self.dt * periods
         for i in range(4):
             err[i] = q_sen[i] - q_com[i]
             if integrate:
@@ -110,11 +110,11 @@ class AttitudeInner:
         self.m_nom: Vec3 = (0.0, 0.0, 0.0)
         self.m_com: Vec3 = (0.0, 0.0, 0.0)
 
-    def step(self, omega_sen: Vec3, omega_com: Vec3, omega_in: Vec3, integrate: bool) -> Vec3:
+    def step(self, omega_sen: Vec3, omega_com: Vec3, omega_in: Vec3, integrate: bool, periods: int = 1) -> Vec3:
         jxx, jyy, jzz, jxz = self.j
         p, q, r = omega_in
-        dp, dq, dr = self.diff.step(omega_in)
-        err, integ, dt = self.err, self.integ, self.dt
+        dp, dq, dr = self.diff.step(omega_in, periods)
+        err, integ, dt = self.err, self.integ, self.dt * periods
         for i in range(3):
             err[i] = omega_sen[i] - omega_com[i]
             if integrate:

@@ -52,17 +52,21 @@ class Differentiator:
             self._u[i] = u[i]
         self._started = True
 
-    def step(self, u) -> list[float]:
+    def step(self, u, periods: int = 1) -> list[float]:
+        """Advance to the new input u, ``periods`` control periods after the last one (more than one when
+        samples were lost: the input is then taken as linear across the gap, still exactly)."""
         if not self._started:
             self.start(u)
             return self._x2
         p00, p01, p10, p11, g00, g01, g10, g11 = self._c
         x1, x2, up = self._x1, self._x2, self._u
         for i in range(self.n):
-            a, b, u0, u1 = x1[i], x2[i], up[i], u[i]
-            x1[i] = p00 * a + p01 * b + g00 * u0 + g10 * u1
-            x2[i] = p10 * a + p11 * b + g01 * u0 + g11 * u1
-            up[i] = u1
+            a, b, u0, u_end = x1[i], x2[i], up[i], u[i]
+            for k in range(1, periods + 1):
+                u1 = u_end if k == periods else u0 + (u_end - up[i]) / periods
+                a, b = p00 * a + p01 * b + g00 * u0 + g10 * u1, p10 * a + p11 * b + g01 * u0 + g11 * u1
+                u0 = u1
+            x1[i], x2[i], up[i] = a, b, u_end
         return x2
 
     @property

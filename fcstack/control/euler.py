@@ -33,9 +33,9 @@ class EulerAttitudeOuter:
         self.omega_nom: Vec3 = (0.0, 0.0, 0.0)
         self.omega_com: Vec3 = (0.0, 0.0, 0.0)
 
-    def step(self, q_sen: Quat, euler_com: Vec3, integrate: bool) -> Vec3:
+    def step(self, q_sen: Quat, euler_com: Vec3, integrate: bool, periods: int = 1) -> Vec3:
         phi, th, _ = euler_com
-        dphi, dth, dpsi = self.diff.step(euler_com)
+        dphi, dth, dpsi = self.diff.step(euler_com, periods)
         sf, cf = math.sin(phi), math.cos(phi)
         st, ct = math.sin(th), math.cos(th)
         # omega_nom = E^-1 Theta_nom'
@@ -46,7 +46,7 @@ class EulerAttitudeOuter:
         for i in range(3):
             self.err[i] = _wrap(sen[i] - euler_com[i])
             if integrate:
-                self.integ[i] += self.err[i] * self.dt
+                self.integ[i] += self.err[i] * self.dt * periods
         e, ig, a1, a2 = self.err, self.integ, self.a1, self.a2
         tt, sec = st / ct, 1.0 / ct
         u = sf * q + cf * r

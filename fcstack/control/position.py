@@ -25,14 +25,16 @@ class PositionOuter:
         self.v_nom = [0.0, 0.0, 0.0]
         self.v_com = [0.0, 0.0, 0.0]
 
-    def step(self, p_sen: Vec3, p_nom: Vec3, v_nom_analytic: Vec3 | None, integrate: bool) -> list[float]:
-        d = self.diff.step(p_nom)
+    def step(self, p_sen: Vec3, p_nom: Vec3, v_nom_analytic: Vec3 | None, integrate: bool,
+             periods: int = 1) -> list[float]:
+        d = self.diff.step(p_nom, periods)
+        dt = self.dt * periods
         v_nom = self.v_nom
         for i in range(3):
             e = p_sen[i] - p_nom[i]
             self.err[i] = e
             if integrate:
-                self.integ[i] += e * self.dt
+                self.integ[i] += e * dt
             v_nom[i] = d[i] if v_nom_analytic is None else v_nom_analytic[i]
             self.v_com[i] = v_nom[i] - self.k_p[i] * e - self.k_i[i] * self.integ[i]
         return self.v_com
@@ -61,13 +63,14 @@ class PositionInner:
         self.f_nom = [0.0, 0.0, 0.0]
         self.f_com = [0.0, 0.0, 0.0]
 
-    def step(self, v_sen: Vec3, v_com, v_in, integrate: bool) -> list[float]:
-        dv = self.diff.step(v_in)
+    def step(self, v_sen: Vec3, v_com, v_in, integrate: bool, periods: int = 1) -> list[float]:
+        dv = self.diff.step(v_in, periods)
+        dt = self.dt * periods
         for i in range(3):
             e = v_sen[i] - v_com[i]
             self.err[i] = e
             if integrate:
-                self.integ[i] += e * self.dt
+                self.integ[i] += e * dt
             self.f_nom[i] = self.m * dv[i]
             self.f_com[i] = self.f_nom[i] - self.k_p[i] * e - self.k_i[i] * self.integ[i]
         return self.f_com

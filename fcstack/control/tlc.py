@@ -18,6 +18,9 @@ from fcstack.quat import euler_from_quat, quat_from_euler, same_hemisphere
 from fcstack.types import NavSample, Quat, Reference
 
 
+MAX_GAP_PERIODS = 50  # beyond this (200 ms at 250 Hz) the navigation watchdog has long taken over
+
+
 class TlcController:
     def __init__(
         self,
@@ -65,12 +68,18 @@ class TlcController:
     def step(self, nav: NavSample, ref: Reference, t_s: float) -> tuple[float, float, float, float]:
         """Motor speed command Omega_1..4 (rad/s) answering one navigation sample."""
         integrate = not self.motors.saturated
+        # Whole control periods since the last step: more than one when navigation samples were lost,
+        # so filters and integrators follow the real time, not the count of samples.
+        periods = 1
+        if self.steps:
+            periods = min(MAX_GAP_PERIODS, max(1, round((t_s - self.t_s) / self.dt)))
         if self.mode == "position":
             po = self.pos_outer
             v_analytic = ref.vel_ned_m_s if self.gains.analytic_reference_derivatives else None
-            v_com = po.step(nav.pos_ned_m, ref.pos_ned_m, v_analytic, integrate)
+            v_com = po.step(nav.pos_ned_m, ref.pos_ned_m, v_analytic, integrate, periods)
             v_nom = po.v_nom
-            f_com = self.pos_inner.step(nav.vel_ned_m_s, v_com, v_com if self.improved else v_nom, integrate)
+            f_com = self.pos_inner.step(nav.vel_ned_m_s, v_com, v_com if self.improved else v_nom, integrate,
+                                        periods)
             q_com, thrust = self.alloc_com.step(f_com, v_com, v_nom, ref.yaw_rad)
             if self.improved:
                 q_nom = q_com
@@ -83,13 +92,13 @@ class TlcController:
         self.q_com, self.q_nom, self.thrust_n, self.t_s = q_com, q_nom, thrust, t_s
         if self.attitude_law == "quaternion":
             outer = self.att_outer
-            omega_com = outer.step(nav.q_body_to_ned, q_com, q_nom, integrate)
+            omega_com = outer.step(nav.q_body_to_ned, q_com, q_nom, integrate, periods)
         else:
             outer = self.euler_outer
             euler_com = ref.euler_rad if ref.euler_rad is not None else euler_from_quat(q_com)
-            omega_com = outer.step(nav.q_body_to_ned, euler_com, integrate)
+            omega_com = outer.step(nav.q_body_to_ned, euler_com, integrate, periods)
         omega_in = omega_com if self.improved else outer.omega_nom
-        m_com = self.att_inner.step(nav.omega_body_rad_s, omega_com, omega_in, integrate)
+        m_com = self.att_inner.step(nav.omega_body_rad_s, omega_com, omega_in, integrate, periods)
         out = self.motors.allocate(m_com, thrust, nav.omega_body_rad_s, self.last_rad_s)
         self.last_rad_s = cmd = (out[0], out[1], out[2], out[3])
         self.steps += 1

@@ -19,7 +19,7 @@ class FixedDerivative:
     def __init__(self, value):
         self.value = list(value)
 
-    def step(self, u):
+    def step(self, u, periods=1):
         return self.value
 
     def reset(self):
