@@ -14,6 +14,7 @@ watchdog rule without being told.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -23,7 +24,7 @@ from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
 from fcstack.link.nav import CommandRejection, validate_motor_command
 from fcstack.params import Scenario, Vehicle
 from fcstack.trajectory import make_reference
-from fcstack.types import MotorCommand
+from fcstack.types import MotorCommand, NavSample
 from sitl.world import World
 
 CMD_WATCHDOG_S = 0.2
@@ -61,6 +62,9 @@ class BoardCore:
         self.vehicle, self.scenario, self.lockstep = vehicle, scenario, lockstep
         self.codec = codec or MavlinkCodec(*BOARD, peer=COMPANION)
         self.world = World(vehicle, scenario)
+        # The frozen pre-arm state, read from a copy: reading the sensor steps its noise, and the number
+        # of pre-arm samples depends on wall time, which would make seeded lockstep runs differ.
+        self.prearm_sample = NavSample(0, *copy.deepcopy(self.world.sensor).measure())
         self.reference = make_reference(scenario.trajectory) if scenario.mode == "position" else None
         self.duration_s = duration_s if duration_s is not None else scenario.duration_s
         self.period_s = 1.0 / scenario.control_hz
@@ -81,6 +85,7 @@ class BoardCore:
         self.last_cmd_s = now_s
         self.last_progress_s = now_s
         self.pending: bytes = b""
+        self.pending_sample = None  # the NavSample in ``pending``: the sensor is read once per tick
         self.pending_ms = -1
         self.sent_pending_s = now_s
         self.track: list = []  # (t, pos_err, vel_err, xi) of the true state, per period
@@ -103,15 +108,15 @@ class BoardCore:
                                     CUSTOM_MODE_LOCKSTEP if self.lockstep else 0,
                                     mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
 
-    def _sample_bytes(self, stamp_ms: int) -> bytes:
-        s = self.world.sample()
+    def _sample_bytes(self, stamp_ms: int, s: NavSample) -> bytes:
         c = self.codec
         return (c.attitude_quaternion(stamp_ms, s.q_body_to_ned, s.omega_body_rad_s)
                 + c.local_position_ned(stamp_ms, s.pos_ned_m, s.vel_ned_m_s))
 
     def _send_sample(self, now_s: float) -> None:
         stamp = self.world.time_boot_ms
-        self.pending = self._sample_bytes(stamp)
+        self.pending_sample = self.world.sample()
+        self.pending = self._sample_bytes(stamp, self.pending_sample)
         self.pending_ms = stamp
         self.sent_pending_s = now_s
         self._send(self.pending)
@@ -146,7 +151,7 @@ class BoardCore:
 
     def receive(self, data: bytes, now_s: float) -> None:
         for msg in self.codec.feed(data):
-            mid = msg.id
+            mid = type(msg).id  # not msg.id: STATUSTEXT, RAW_IMU... have a field named id
             if mid == mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS:
                 self._on_command(msg, now_s)
             elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
@@ -226,7 +231,7 @@ class BoardCore:
             self.next_hb_s += HEARTBEAT_PERIOD_S * max(1, math.floor((now_s - self.next_hb_s) / HEARTBEAT_PERIOD_S) + 1)
         if not self.armed:
             if now_s >= self.next_tick_s:  # frozen initial state, stamped by the wall clock
-                self._send(self._sample_bytes(self._stamp_now(now_s)))
+                self._send(self._sample_bytes(self._stamp_now(now_s), self.prearm_sample))
                 self.pending_ms = self._stamp_now(now_s)
                 self.next_tick_s += self.period_s * max(1, math.floor((now_s - self.next_tick_s) / self.period_s) + 1)
             return min(self.next_hb_s, self.next_tick_s)
@@ -235,6 +240,9 @@ class BoardCore:
                 self._finish(now_s, True, "lockstep: no valid answer for 2 s: run ended")
                 return now_s
             if now_s - self.sent_pending_s >= LOCKSTEP_RESEND_S:
+                # Framed anew, not the same bytes: a signed copy would be dropped as a replay, and a
+                # repeated sequence number reads as 254 lost frames.
+                self.pending = self._sample_bytes(self.pending_ms, self.pending_sample)
                 self._send(self.pending)
                 self.sent_pending_s = now_s
                 self.stats.resends += 1

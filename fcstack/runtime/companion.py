@@ -113,7 +113,7 @@ class Companion:
     def receive(self, data: bytes, now_s: float) -> None:
         self.answered = False
         for msg in self.codec.feed(data):
-            mid = msg.id
+            mid = type(msg).id  # not msg.id: STATUSTEXT, RAW_IMU... have a field named id
             if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION or mid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
                 got = self.nav.push(msg)
                 if got is not None:

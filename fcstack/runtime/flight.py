@@ -110,6 +110,9 @@ def cmd_sitl(args) -> int:
         if writer is not None:
             writer.close()
     summary = board.summary()
+    # udpin drops datagrams from any address but the companion's before the codec sees them.
+    if hasattr(link, "dropped_foreign"):
+        summary["link"]["dropped_foreign"] = link.dropped_foreign
     if writer is not None:
         summary["log"] = str(writer.path)
     if args.json:
@@ -133,9 +136,18 @@ def cmd_fly(args) -> int:
     if duration <= 0:
         raise UsageError("--duration must be > 0")
     signing = _signing(args.signing_key)
+    from firmware_bridge.contract import BudgetError
+    from firmware_bridge.serial_budget import serial_link_budget
+
+    try:
+        budget = serial_link_budget(args.connect, args.rate, signing is not None)
+    except BudgetError as e:
+        raise UsageError(f"--connect {args.connect} at --rate {args.rate} Hz: {e}") from None
     install_signal_handlers()
     controller = TlcController(vehicle, gains, args.rate, "position", structure=args.structure)
     link = _open(args.connect)
+    if budget is not None:
+        print(f"fcstack fly: serial link budget: {budget.summary()}", file=sys.stderr, flush=True)
     result = fly(link, controller, make_reference(trajectory), duration, vehicle, args, signing,
                  {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                  {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
@@ -260,7 +272,7 @@ def cmd_demo(args) -> int:
             proc.wait(10)
     result = {"out": str(out), "fly": fly_summary, "sitl": sitl_summary}
     truth = sitl_summary.get("truth", {})
-    result["tracking"] = {**truth, "xi_max": None}
+    result["tracking"] = truth
     if not args.no_plots:
         try:
             from fcstack.runtime.logcmds import plot_log
