@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 
 from fcstack import __version__
@@ -110,7 +111,13 @@ def cmd_case(args) -> int:
     return 1 if failed or summary.get("diverged") else 0
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    # SIGTERM behaves like Ctrl-C from the first moment, so every stop disarms and closes its log.
+    signal.signal(signal.SIGTERM, _terminate)
     ap = build_parser()
     args = ap.parse_args(argv)
     try:

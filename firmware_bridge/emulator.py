@@ -22,8 +22,7 @@ from fcstack.cli import UsageError, print_json
 from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
 from fcstack.link.errors import LinkClosed, LinkError
 from fcstack.params import load_scenario, load_vehicle
-from fcstack.runtime.commands import install_signal_handlers
-from fcstack.runtime.flight import _log, _open, _signing, format_summary
+from fcstack.runtime.flight import format_summary, open_flight_log, open_transport, signing_from_args
 from fcstack.runtime.loop import run
 from sitl.board import BoardCore
 
@@ -109,9 +108,8 @@ class _Capture:
 def cmd_board(args) -> int:
     _check_args(args)
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
-    signing = _signing(args.signing_key)
+    signing = signing_from_args(args.signing_key)
     down, up = _lines(args, paced=args.port is None)
-    install_signal_handlers()
     if args.port is None:
         try:
             wire = PtyLink()
@@ -119,14 +117,14 @@ def cmd_board(args) -> int:
             raise UsageError(str(e)) from None
         device = wire.device
     else:
-        wire = _open(f"{args.port},{args.baud}")
+        wire = open_transport(f"{args.port},{args.baud}")
         device = args.port
     start_s = time.monotonic()
     link = PacedLink(wire, down, up, args.baud, stall_every_s=args.stall_every if args.stall_ms > 0 else None)
     capture = writer = None
     try:
         capture = _Capture(args.capture_rx, start_s) if args.capture_rx else None
-        writer = _log(args, "board", {"scenario": scenario.name, "lockstep": args.lockstep, "device": device,
+        writer = open_flight_log(args, "board", {"scenario": scenario.name, "lockstep": args.lockstep, "device": device,
                                       "baud": args.baud, "bit_error_rate": args.bit_error_rate,
                                       "drop_rate": args.drop_rate, "stall_ms": args.stall_ms, "seed": args.seed,
                                       "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},

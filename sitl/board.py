@@ -79,7 +79,10 @@ class BoardCore:
         self.done = False
         self.failed = False
         self.reason = ""
-        self.cmd: tuple = (0.0, 0.0, 0.0, 0.0)
+        # Until the first command arrives the rotors hold the initial state's speeds (trim for airborne
+        # starts), so a late first command does not drop the vehicle.
+        x0 = self.world.state
+        self.cmd: tuple = (x0[13], x0[14], x0[15], x0[16])
         self.next_tick_s = now_s
         self.next_hb_s = now_s
         self.last_cmd_s = now_s

@@ -45,6 +45,7 @@ class NavCounters:
     backwards: int = 0  # stamp older than one already seen
     unpaired: int = 0  # half replaced or made stale before its partner arrived
     duplicate: int = 0  # same kind and same stamp as a half still waiting
+    future: int = 0  # stamped further ahead than the time since the last sample allows
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -75,9 +76,14 @@ class NavAssembler:
         """Stamp of the last completed sample."""
         return self._last_ms if self._last_ms >= 0 else None
 
-    def push(self, msg: mavlink.MAVLink_message) -> NavSample | Repeat | None:
+    def push(self, msg: mavlink.MAVLink_message, max_stamp_ms: int | None = None) -> NavSample | Repeat | None:
+        """``max_stamp_ms``: the latest stamp the caller finds plausible now. A half stamped beyond it is
+        dropped (``future``) before it can make every genuine sample after it look like it went back."""
         # The class attribute: STATUSTEXT and others have a payload field called ``id``.
         msg_id = type(msg).id
+        if max_stamp_ms is not None and msg_id in (_ATT_ID, _POS_ID) and msg.time_boot_ms > max_stamp_ms:
+            self.counters.future += 1
+            return None
         if msg_id == _ATT_ID:
             q0, q1, q2, q3 = msg.q1, msg.q2, msg.q3, msg.q4
             p, q, r = msg.rollspeed, msg.pitchspeed, msg.yawspeed

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 
 DEFAULT_PORT = 14560
 
@@ -118,12 +117,3 @@ def dispatch(args) -> int:
 
         return cmd_bench(args)
     raise SystemExit(f"unknown command {args.command}")
-
-
-def install_signal_handlers() -> None:
-    """SIGTERM behaves like Ctrl-C, so every stop closes the log and disarms."""
-
-    def _term(signum, frame):
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, _term)

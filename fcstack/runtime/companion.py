@@ -24,7 +24,8 @@ from fcstack.types import NavSample, Reference
 NAV_WATCHDOG_S = 0.1
 LOCKSTEP_NO_PROGRESS_S = 2.0
 HEARTBEAT_PERIOD_S = 1.0
-ARM_RETRY_S = 0.5
+ARM_RETRY_S = 0.1  # well inside the board's 200 ms command watchdog, should an ACK be lost
+ARM_TIMEOUT_S = 5.0
 DISARM_WAIT_S = 1.0
 CUSTOM_MODE_LOCKSTEP = 1
 
@@ -78,6 +79,10 @@ class Companion:
         self.last_answer_ms = -1
         self.answered = False  # set when receive() answered a sample: the loop measures latency on it
         self.board_seen = False
+        self.arm_start_s = now_s
+        self.last_sample_s = now_s
+        self.period_ms = max(1, round(getattr(controller, "dt", 0.004) * 1000))
+        self.pre_arm_last: NavSample | None = None
         self.disarm_deadline = 0.0
 
     def _event(self, now_s: float, kind: str, text: str) -> None:
@@ -115,8 +120,9 @@ class Companion:
         for msg in self.codec.feed(data):
             mid = type(msg).id  # not msg.id: STATUSTEXT, RAW_IMU... have a field named id
             if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION or mid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-                got = self.nav.push(msg)
+                got = self.nav.push(msg, self._max_stamp_ms(now_s))
                 if got is not None:
+                    self.last_sample_s = now_s
                     self._on_sample(got, now_s)
             elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._on_heartbeat(msg, now_s)
@@ -138,7 +144,10 @@ class Companion:
             self._event(now_s, "info", "board heartbeat seen")
         if self.lockstep_forced is None:
             self.lockstep = bool(msg.custom_mode & CUSTOM_MODE_LOCKSTEP)
-        if not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+        if msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            if self.state == "arming":  # the ACK was lost, but the board says it is armed
+                self._armed(now_s, "armed (from the board's heartbeat)")
+        else:
             if self.state == "flying":
                 self._event(now_s, "disarm", "the board reports it is disarmed")
                 self.exit_code, self.reason = 1, "the board disarmed during the flight"
@@ -152,25 +161,44 @@ class Companion:
             return
         if self.state == "arming":
             if msg.result == mavlink.MAV_RESULT_ACCEPTED:
-                self.state = "flying"
-                self.last_nav_s = now_s
-                self._event(now_s, "arm", "armed")
+                self._armed(now_s, "armed")
             else:
                 self._begin_disarm(now_s, 1, f"the board refused to arm (MAV_RESULT {msg.result})")
         elif self.state == "disarming":
             self._event(now_s, "disarm", "disarmed")
             self._end()
 
+    def _max_stamp_ms(self, now_s: float) -> int | None:
+        """The latest plausible stamp: the last one plus the wall time since (at least one period, for
+        lockstep), plus two periods and 10 ms of slack. A corrupted or forged stamp far ahead is refused."""
+        last = self.nav.last_time_boot_ms
+        if last is None:
+            return None
+        elapsed_ms = max(self.period_ms, (now_s - self.last_sample_s) * 1000.0)
+        return last + int(elapsed_ms) + 3 * self.period_ms + 10
+
+    def _armed(self, now_s: float, text: str) -> None:
+        self.state = "flying"
+        self.last_nav_s = now_s
+        self._event(now_s, "arm", text)
+
     def _on_sample(self, s: NavSample | Repeat, now_s: float) -> None:
         if self.state != "flying":
             self.stats.pre_arm_samples += 1
+            if isinstance(s, NavSample):
+                self.pre_arm_last = s
             return
         if isinstance(s, Repeat):
             if s.time_boot_ms == self.last_answer_ms and self.last_answer:
                 self.outbox.append(self.last_answer)
                 self.stats.repeats_answered += 1
                 self.answered = True
-            return
+                return
+            held = self.pre_arm_last
+            if self.t0_ms is not None or held is None or held.time_boot_ms != s.time_boot_ms:
+                return
+            # Lockstep re-sent the first sample after the arm, which arrived before we knew we were armed.
+            s = held
         self.last_nav_s = now_s
         if self.t0_ms is None:
             self.t0_ms = s.time_boot_ms
@@ -214,7 +242,10 @@ class Companion:
             self.next_hb_s = now_s + HEARTBEAT_PERIOD_S
         if self.state == "waiting" and self.board_seen:
             self.state = "arming"
-            self.next_arm_s = now_s
+            self.next_arm_s = self.arm_start_s = now_s
+        if self.state == "arming" and now_s - self.arm_start_s > ARM_TIMEOUT_S:
+            self._begin_disarm(now_s, 1, f"the board did not acknowledge the arm command within {ARM_TIMEOUT_S:g} s")
+            return now_s
         if self.state == "arming" and now_s >= self.next_arm_s:
             self.outbox.append(self.codec.command_long_arm(True, *BOARD))
             self.next_arm_s = now_s + ARM_RETRY_S

@@ -20,14 +20,13 @@ from fcstack.link.errors import LinkClosed, LinkError
 from fcstack.link.signing import MavlinkSigning, load_key
 from fcstack.link.transport import open_link
 from fcstack.params import load_gains, load_scenario, load_trajectory, load_vehicle
-from fcstack.runtime.commands import install_signal_handlers
 from fcstack.runtime.companion import Companion
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.trajectory import make_reference
 from sitl.board import BoardCore
 
 
-def _signing(path):
+def signing_from_args(path):
     if not path:
         return None
     try:
@@ -36,14 +35,14 @@ def _signing(path):
         raise UsageError(f"--signing-key {path}: {e}") from None
 
 
-def _open(conn: str):
+def open_transport(conn: str):
     try:
         return open_link(conn)
     except LinkError as e:
         raise UsageError(str(e)) from None
 
 
-def _log(args, kind, config, attachments, lockstep):
+def open_flight_log(args, kind, config, attachments, lockstep):
     if getattr(args, "no_log", False):
         return None
     from fcstack.logs import LogError
@@ -80,10 +79,9 @@ def format_summary(title: str, d: dict, indent: str = "  ") -> str:
 
 def cmd_sitl(args) -> int:
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
-    signing = _signing(args.signing_key)
-    install_signal_handlers()
-    link = _open(args.listen)
-    writer = _log(args, "sitl", {"scenario": scenario.name, "lockstep": args.lockstep,
+    signing = signing_from_args(args.signing_key)
+    link = open_transport(args.listen)
+    writer = open_flight_log(args, "sitl", {"scenario": scenario.name, "lockstep": args.lockstep,
                                  "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
                   {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text}, args.lockstep)
     rec = None
@@ -135,7 +133,7 @@ def cmd_fly(args) -> int:
     duration = args.duration if args.duration is not None else (100.0 if trajectory.kind == "spiral" else 20.0)
     if duration <= 0:
         raise UsageError("--duration must be > 0")
-    signing = _signing(args.signing_key)
+    signing = signing_from_args(args.signing_key)
     from firmware_bridge.contract import BudgetError
     from firmware_bridge.serial_budget import serial_link_budget
 
@@ -143,9 +141,8 @@ def cmd_fly(args) -> int:
         budget = serial_link_budget(args.connect, args.rate, signing is not None)
     except BudgetError as e:
         raise UsageError(f"--connect {args.connect} at --rate {args.rate} Hz: {e}") from None
-    install_signal_handlers()
     controller = TlcController(vehicle, gains, args.rate, "position", structure=args.structure)
-    link = _open(args.connect)
+    link = open_transport(args.connect)
     if budget is not None:
         print(f"fcstack fly: serial link budget: {budget.summary()}", file=sys.stderr, flush=True)
     result = fly(link, controller, make_reference(trajectory), duration, vehicle, args, signing,
@@ -193,7 +190,7 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
         if not comp.done:
             print(f"fcstack fly: board found ({'lockstep' if comp.lockstep else 'real time'}); arming",
                   file=sys.stderr, flush=True)
-            writer = _log(args, "fly", config, attachments, comp.lockstep)
+            writer = open_flight_log(args, "fly", config, attachments, comp.lockstep)
             if writer is not None:
                 from fcstack.runtime.record import Recorder
 

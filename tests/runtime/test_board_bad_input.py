@@ -60,7 +60,7 @@ def test_bad_command_is_rejected_whole_counted_and_does_not_advance_lockstep(ome
     s = board.summary()
     assert s["commands_rejected"] == {reason: 3}
     assert board.world.tick == 0 and board.pending_ms == pending and board.cmd_log == []
-    assert board.cmd == (0.0, 0.0, 0.0, 0.0) and board.outbox == []  # nothing stepped, no new sample
+    assert board.cmd == tuple(board.world.state[13:17]) and board.outbox == []  # held: nothing stepped, no new sample
     assert [e["text"] for e in s["events"] if e["kind"] == "rejected"] == [f"motor command rejected: {reason}"]
     board.receive(aos(comp, pending * 1000, GOOD), 0.003)  # the good answer still advances it
     assert board.world.tick == 1 and board.cmd_log == [GOOD]

@@ -382,3 +382,42 @@ def test_seeded_sensor_noise_lockstep_does_not_depend_on_the_wait_before_arming(
     assert late.board.summary()["events"][0]["t_wall_s"] > 0.9  # armed at the board's next heartbeat
     ref = run_scenario(load_vehicle(), load_gains(), load_scenario(str(scenario)), duration_s=1.0)
     assert prompt.board.cmd_log == late.board.cmd_log == ref.commands[:SAMPLES_1S]
+
+
+@pytest.mark.parametrize("lockstep", [False, True], ids=["real-time", "lockstep"])
+@pytest.mark.parametrize("ahead_ms", [200, 100_000])
+def test_a_sample_stamped_far_ahead_is_refused_and_the_flight_goes_on(lockstep, ahead_ms):
+    """One CRC-valid sample (or a lone position half) from the future must not end or fake-end the flight."""
+    sent = []
+
+    def hook(d, rig):
+        stamp = rig.sample_stamp(d)
+        if stamp is None or stamp < 400 or sent:
+            return [d]
+        sent.append(stamp)
+        forged = rig.sample(stamp + ahead_ms, pos=(5.0, 0.0, 0.0))
+        return [d, forged, rig.forge.local_position_ned(stamp + 2 * ahead_ms, (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))]
+
+    rig = Rig(lockstep=lockstep, to_companion=hook).run()
+    rig.assert_flew_ok(pos_err_max_m=1e-5)
+    s = rig.comp.summary()
+    assert s["samples"] == SAMPLES_1S
+    assert s["nav_rejected"]["future"] == 3
+
+
+@pytest.mark.parametrize("lockstep", [False, True], ids=["real-time", "lockstep"])
+def test_a_lost_arm_ack_does_not_lose_the_flight(lockstep):
+    """The board's armed heartbeat stands for a lost ACK; in lockstep the re-sent first sample is flown."""
+    dropped = []
+
+    def hook(d, rig):
+        msgs = rig.messages(d)
+        if not dropped and any(type(m).id == mavlink.MAVLINK_MSG_ID_COMMAND_ACK for m in msgs):
+            dropped.append(rig.t)
+            return []
+        return [d]
+
+    rig = Rig(lockstep=lockstep, to_companion=hook).run()
+    assert dropped
+    rig.assert_flew_ok(pos_err_max_m=1e-5)
+    assert rig.comp.summary()["samples"] >= SAMPLES_1S - 1
