@@ -10,32 +10,9 @@ from fcstack.control.attitude import AttitudeInner, AttitudeOuter
 from fcstack.control.gains import attitude_inner_gains, attitude_outer_gains
 from fcstack.params import LoopGains, load_vehicle
 from fcstack.quat import kinematics
+from control_helpers import DT, FixedDerivative, cases, close
 
 VEHICLE = load_vehicle()
-DT = 1.0 / 250.0
-
-
-class FixedDerivative:
-    """Stands in for the pseudo-differentiator so that the nominal derivative is a known input."""
-
-    def __init__(self, value):
-        self.value = list(value)
-
-    def step(self, u, periods=1):
-        return self.value
-
-    def reset(self):
-        pass
-
-
-def close(got, want, tol=1e-12, what=""):
-    got, want = np.asarray(got, float), np.asarray(want, float)
-    scale = max(1.0, float(np.abs(want).max()))
-    np.testing.assert_allclose(got, want, rtol=0, atol=tol * scale, err_msg=what)
-
-
-def cases(vectors, kind):
-    return [c for c in vectors("gains")["cases"] if c["kind"] == kind]
 
 
 def loop_gains(alpha1, alpha2) -> LoopGains:

@@ -20,20 +20,9 @@ from fcstack.control.gains import attitude_outer_gains
 from fcstack.control.position import PositionInner, PositionOuter
 from fcstack.params import LoopGains, load_gains, load_vehicle
 from fcstack.quat import kinematics
+from control_helpers import DT, FixedDerivative
 
 VEHICLE = load_vehicle()
-DT = 1.0 / 250.0
-
-
-class FixedDerivative:
-    def __init__(self, value):
-        self.value = list(value)
-
-    def step(self, u, periods=1):
-        return self.value
-
-    def reset(self):
-        pass
 
 
 def requested_roots(g: LoopGains) -> list[complex]:

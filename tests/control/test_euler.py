@@ -11,19 +11,8 @@ from hypothesis import strategies as st
 from fcstack.control.euler import EulerAttitudeOuter
 from fcstack.params import LoopGains
 from fcstack.quat import euler_from_quat, kinematics, qnormalize, quat_from_euler
+from control_helpers import DT, FixedDerivative
 
-DT = 1.0 / 250.0
-
-
-class FixedDerivative:
-    def __init__(self, value):
-        self.value = list(value)
-
-    def step(self, u, periods=1):
-        return self.value
-
-    def reset(self):
-        pass
 
 
 def euler_rates(theta, w) -> np.ndarray:

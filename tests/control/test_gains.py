@@ -10,16 +10,7 @@ from hypothesis import strategies as st
 
 from fcstack.control.gains import a322, attitude_inner_gains, attitude_outer_gains, h_inverse, pd_eigen
 from fcstack.params import load_gains, load_vehicle
-
-
-def close_matrix(got, want, tol=1e-12, what=""):
-    got, want = np.asarray(got, float), np.asarray(want, float)
-    scale = max(1.0, float(np.abs(want).max()))
-    np.testing.assert_allclose(got, want, rtol=0, atol=tol * scale, err_msg=what)
-
-
-def cases(vectors, kind):
-    return [c for c in vectors("gains")["cases"] if c["kind"] == kind]
+from control_helpers import cases, close
 
 
 def h_matrix(q):
@@ -37,7 +28,7 @@ def test_vector_counts(vectors):
 def test_pd_eigen_eq34(vectors):
     for c in cases(vectors, "pd_eigen"):
         a1, a2 = pd_eigen(c["wn"], c["zeta"])
-        close_matrix([a1, a2], [c["alpha_1"], c["alpha_2"]], what=c["label"])
+        close([a1, a2], [c["alpha_1"], c["alpha_2"]], what=c["label"])
     # time-varying bandwidth: alpha_2 = 2 zeta wn - wn_dot / wn
     a1, a2 = pd_eigen(2.0, 0.7, wn_dot=0.5)
     assert (a1, a2) == (4.0, 2.8 - 0.25)
@@ -56,21 +47,21 @@ def test_pd_eigen_of_the_built_in_gains_match_the_tables(vectors):
                 continue
             seen += 1
             assert (loop.wn_rad_s[j], loop.zeta[j]) == (c["wn"], c["zeta"]), c["label"]
-            close_matrix([loop.alpha1[j], loop.alpha2[j]], [c["alpha_1"], c["alpha_2"]], what=c["label"])
+            close([loop.alpha1[j], loop.alpha2[j]], [c["alpha_1"], c["alpha_2"]], what=c["label"])
     assert seen >= 4
 
 
 def test_attitude_outer_gains_eq35_eq36(vectors):
     for i, c in enumerate(cases(vectors, "att_outer")):
         q, w = tuple(c["beta_nom"]), tuple(c["omega_nom"])
-        close_matrix(h_inverse(q), c["H_inv"], what=f"case {i} H_inv")
-        close_matrix(a322(w), c["A322"], what=f"case {i} A322")
+        close(h_inverse(q), c["H_inv"], what=f"case {i} H_inv")
+        close(a322(w), c["A322"], what=f"case {i} A322")
         kp, ki = attitude_outer_gains(q, w, tuple(c["alpha_31"]), tuple(c["alpha_32"]))
-        close_matrix(kp, c["K_p3"], what=f"case {i} K_p3")
-        close_matrix(ki, c["K_I3"], what=f"case {i} K_I3")
+        close(kp, c["K_p3"], what=f"case {i} K_p3")
+        close(ki, c["K_I3"], what=f"case {i} K_I3")
         tau = -np.array(kp) @ c["beta_err"] - np.array(ki) @ c["int_beta_err"]
-        close_matrix(tau, c["tau_ctrl"], what=f"case {i} tau_ctrl")
-        close_matrix(tau[1:], c["omega_ctrl"], what=f"case {i} omega_ctrl")
+        close(tau, c["tau_ctrl"], what=f"case {i} tau_ctrl")
+        close(tau[1:], c["omega_ctrl"], what=f"case {i} omega_ctrl")
 
 
 def test_attitude_inner_gains_eq40_eq41(vectors):
@@ -78,9 +69,9 @@ def test_attitude_inner_gains_eq40_eq41(vectors):
     jm = np.diag([v.jxx, v.jyy, v.jzz])
     for i, c in enumerate(cases(vectors, "att_inner")):
         kp, ki = attitude_inner_gains(jm.tolist(), tuple(c["omega_com"]), tuple(c["alpha_41"]), tuple(c["alpha_42"]))
-        close_matrix(kp, c["K_p4"], what=f"case {i} K_p4")
-        close_matrix(ki, c["K_I4"], what=f"case {i} K_I4")
-        close_matrix(np.linalg.solve(jm, kp) - np.diag(c["alpha_42"]), c["A42"], what=f"case {i} A42")
+        close(kp, c["K_p4"], what=f"case {i} K_p4")
+        close(ki, c["K_I4"], what=f"case {i} K_I4")
+        close(np.linalg.solve(jm, kp) - np.diag(c["alpha_42"]), c["A42"], what=f"case {i} A42")
 
 
 quat_parts = st.floats(-1.0, 1.0, allow_nan=False)
@@ -106,12 +97,12 @@ def test_outer_gains_equal_the_defining_products(q, w, a1, a2):
     a322_np = 0.5 * np.array([[0, -p, -qq, -r], [p, 0, r, -qq], [qq, -r, 0, p], [r, qq, -p, 0]])
     acl31, acl32 = np.diag([0.0, *(-np.array(a1))]), np.diag([0.0, *(-np.array(a2))])
     kp, ki = attitude_outer_gains(q, w, a1, a2)
-    close_matrix(kp, hinv @ (a322_np - acl32), 1e-12)
-    close_matrix(ki, -hinv @ acl31, 1e-12)
-    close_matrix(h_inverse(q), hinv, 1e-12)
+    close(kp, hinv @ (a322_np - acl32), 1e-12)
+    close(ki, -hinv @ acl31, 1e-12)
+    close(h_inverse(q), hinv, 1e-12)
     # and the paper's explicit first column k_p31 (eq. 35)
     a, b, c, d = q
-    close_matrix(np.array(kp)[:, 0], [b * p + c * qq + d * r, a * p - c * r + d * qq,
+    close(np.array(kp)[:, 0], [b * p + c * qq + d * r, a * p - c * r + d * qq,
                                      a * qq + b * r - d * p, a * r - b * qq + c * p], 1e-12)
 
 
@@ -136,8 +127,8 @@ def test_general_inertia_inner_gain_against_numerical_jacobian(w, a1, a2, jxz):
         dw[k] = h
         # central differences are exact (to round-off) on this quadratic function
         jac[:, k] = (omega_dot(jm, w0 + dw, m0) - omega_dot(jm, w0 - dw, m0)) / (2 * h)
-    close_matrix(np.linalg.solve(jm, kp), jac + np.diag(a2), 1e-9)
-    close_matrix(ki, jm @ np.diag(a1), 1e-15)
+    close(np.linalg.solve(jm, kp), jac + np.diag(a2), 1e-9)
+    close(ki, jm @ np.diag(a1), 1e-15)
 
 
 def test_inner_gain_paper_explicit_columns_with_jxz():
