@@ -52,8 +52,16 @@ def _poll_ms(timeout_s: float | None, deadline: float | None) -> int | None:
     return max(0, math.ceil(remaining * 1000.0))
 
 
-def _wait(poller: select.poll, timeout_s: float | None, deadline: float | None) -> list[tuple[int, int]]:
-    return poller.poll(_poll_ms(timeout_s, deadline))
+def _wait(poller: select.poll, timeout_s: float | None, deadline: float | None, fd: int | None = None) -> bool:
+    """True when ``fd`` (or the poller's descriptor) is ready before the deadline.
+
+    With a deadline, ``select`` waits to the microsecond: ``poll`` counts whole milliseconds, which
+    would make a real-time loop wake up to 1 ms late every period.
+    """
+    if timeout_s is None or fd is None:
+        return bool(poller.poll(_poll_ms(timeout_s, deadline)))
+    r, _, x = select.select((fd,), (), (fd,), max(0.0, deadline - time.monotonic()))
+    return bool(r or x)
 
 
 class Transport:
@@ -115,6 +123,7 @@ class UdpTransport(Transport):
         self._lock = lock_to_first_sender
         self._poller = select.poll()
         self._poller.register(sock.fileno(), select.POLLIN)
+        self._wait_fd = sock.fileno()
         self.dropped_foreign = 0  # datagrams from an address other than the peer (udpin)
         self.dropped_no_peer = 0  # sends before any peer was known (udpin)
         self.dropped_send = 0  # datagrams the kernel refused to queue
@@ -159,7 +168,7 @@ class UdpTransport(Transport):
                 else:
                     data, addr = sock.recvfrom(_RECV_SIZE)
             except BlockingIOError:
-                if not _wait(self._poller, timeout_s, deadline):
+                if not _wait(self._poller, timeout_s, deadline, self._wait_fd):
                     return b""
                 continue
             except ConnectionRefusedError:
@@ -276,6 +285,7 @@ class TcpTransport(Transport):
         self._listener = listener
         self._poller = select.poll()
         self._poller.register((sock or listener).fileno(), select.POLLIN)
+        self._wait_fd = (sock or listener).fileno()
         self.dropped_no_peer = 0  # sends before a client connected (tcpin)
         if sock is not None:
             self._tune(sock)
@@ -307,6 +317,7 @@ class TcpTransport(Transport):
         self._listener = None
         self._sock = sock
         self._poller.register(sock.fileno(), select.POLLIN)
+        self._wait_fd = sock.fileno()
         return True
 
     def send(self, data: bytes) -> None:
@@ -319,13 +330,13 @@ class TcpTransport(Transport):
     def _recv(self, timeout_s, deadline) -> bytes:
         while True:
             if self._sock is None and not self._accept():
-                if not _wait(self._poller, timeout_s, deadline):
+                if not _wait(self._poller, timeout_s, deadline, self._wait_fd):
                     return b""
                 continue
             try:
                 data = self._sock.recv(_RECV_SIZE)
             except BlockingIOError:
-                if not _wait(self._poller, timeout_s, deadline):
+                if not _wait(self._poller, timeout_s, deadline, self._wait_fd):
                     return b""
                 continue
             except (ConnectionResetError, BrokenPipeError):
@@ -386,6 +397,7 @@ class SerialTransport(Transport):
         self._fd = port.fileno()
         self._poller = select.poll()
         self._poller.register(self._fd, select.POLLIN)
+        self._wait_fd = self._fd
 
     def send(self, data: bytes) -> None:
         self._check_open()
@@ -397,7 +409,7 @@ class SerialTransport(Transport):
         # so only "ready, yet empty" means the device is gone.
         fd = self._fd
         while True:
-            if not _wait(self._poller, timeout_s, deadline):
+            if not _wait(self._poller, timeout_s, deadline, self._wait_fd):
                 return b""
             try:
                 data = os.read(fd, _RECV_SIZE)

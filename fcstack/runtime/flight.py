@@ -26,6 +26,9 @@ from fcstack.trajectory import make_reference
 from sitl.board import BoardCore
 
 
+LOCKSTEP_SPIN_S = 0.002  # see runtime.loop.run
+
+
 def signing_from_args(path):
     if not path:
         return None
@@ -98,7 +101,7 @@ def cmd_sitl(args) -> int:
     print(f"fcstack sitl: scenario {scenario.name}, {'lockstep' if args.lockstep else 'real time'}, "
           f"listening on {where}", file=sys.stderr, flush=True)
     try:
-        run(link, board, raw_tap=rec.raw if rec else None)
+        run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if args.lockstep else 0.0)
     except KeyboardInterrupt:
         board._finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
@@ -196,7 +199,8 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
 
                 rec = Recorder(writer, comp.lockstep, controller)
                 comp.tap = rec.tap
-            run(link, comp, raw_tap=rec.raw if rec else None, stats=stats)
+            run(link, comp, raw_tap=rec.raw if rec else None, stats=stats,
+                spin_s=LOCKSTEP_SPIN_S if comp.lockstep else 0.0)
     except KeyboardInterrupt:
         comp.abort(time.monotonic(), "interrupted")
         _drain(link, comp)

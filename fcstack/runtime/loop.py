@@ -37,8 +37,14 @@ def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
     return out
 
 
-def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None) -> None:
-    """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller."""
+def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
+        spin_s: float = 0.0) -> None:
+    """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller.
+
+    ``spin_s``: poll without sleeping for up to this long before blocking. In lockstep the two ends
+    hand the turn back and forth every period, and waking a sleeping process costs more than the
+    work of a period; spinning briefly keeps both awake (each end has a core of its own).
+    """
     stats = stats if stats is not None else LoopStats()
     out = machine.outbox
     send = transport.send
@@ -58,7 +64,13 @@ def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats
                 flush(now)
             if machine.done:
                 break
-            data = transport.recv(max(0.0, deadline - clock()))
+            data = b""
+            if spin_s > 0.0:
+                t_end = min(deadline, clock() + spin_s)
+                while not data and clock() < t_end:
+                    data = transport.recv(0.0)
+            if not data:
+                data = transport.recv(max(0.0, deadline - clock()))
             if not data:
                 continue
             t_in = clock()
