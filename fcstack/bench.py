@@ -106,7 +106,9 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
                    "attitude_law": "quaternion", "trajectory": sc.trajectory.kind})
-        out["wall_s"] = time.monotonic() - t_start
+        # Wall time of the flight itself: from the arm to the end, not the start-up before it.
+        ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
+        out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
         proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:

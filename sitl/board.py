@@ -76,6 +76,7 @@ class BoardCore:
         self.outbox: list[bytes] = []
         self.stats = BoardStats()
         self.armed = False
+        self.companion_seen = False
         self.done = False
         self.failed = False
         self.reason = ""
@@ -159,6 +160,11 @@ class BoardCore:
                 self._on_command(msg, now_s)
             elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
                 self._on_command_long(msg, now_s)
+            elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and not self.companion_seen:
+                # Over udpin nothing can be sent before the companion's first datagram: answer it at
+                # once rather than at the next 1 Hz heartbeat.
+                self.companion_seen = True
+                self._send(self._heartbeat())
 
     def _on_command_long(self, msg, now_s: float) -> None:
         if msg.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
