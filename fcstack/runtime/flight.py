@@ -27,6 +27,7 @@ from sitl.board import BoardCore
 
 
 LOCKSTEP_SPIN_S = 0.002  # see runtime.loop.run
+REAL_TIME_WAKE_EARLY_S = 0.0005
 
 
 def signing_from_args(path):
@@ -101,7 +102,8 @@ def cmd_sitl(args) -> int:
     print(f"fcstack sitl: scenario {scenario.name}, {'lockstep' if args.lockstep else 'real time'}, "
           f"listening on {where}", file=sys.stderr, flush=True)
     try:
-        run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if args.lockstep else 0.0)
+        run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if args.lockstep else 0.0,
+            wake_early_s=0.0 if args.lockstep else REAL_TIME_WAKE_EARLY_S)
     except KeyboardInterrupt:
         board._finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:

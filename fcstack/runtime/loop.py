@@ -38,12 +38,14 @@ def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
 
 
 def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
-        spin_s: float = 0.0) -> None:
+        spin_s: float = 0.0, wake_early_s: float = 0.0) -> None:
     """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller.
 
     ``spin_s``: poll without sleeping for up to this long before blocking. In lockstep the two ends
     hand the turn back and forth every period, and waking a sleeping process costs more than the
     work of a period; spinning briefly keeps both awake (each end has a core of its own).
+    ``wake_early_s``: sleep only until this long before a deadline and poll the rest, so a paced
+    sender (the real-time board) starts its period on time instead of a scheduler wake-up late.
     """
     stats = stats if stats is not None else LoopStats()
     out = machine.outbox
@@ -68,6 +70,10 @@ def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats
             if spin_s > 0.0:
                 t_end = min(deadline, clock() + spin_s)
                 while not data and clock() < t_end:
+                    data = transport.recv(0.0)
+            if not data and wake_early_s > 0.0:
+                data = transport.recv(max(0.0, deadline - wake_early_s - clock()))
+                while not data and clock() < deadline:
                     data = transport.recv(0.0)
             if not data:
                 data = transport.recv(max(0.0, deadline - clock()))
