@@ -52,3 +52,17 @@ def trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
                     cols[i].append(last[i])
         measured = (ts, cols)
     return tr, measured, log.metadata.get("run", {})
+
+
+def true_attitude_error_max(board_log, flight_log) -> float | None:
+    """Largest xi (eq. 67) of the true attitude (the board's /truth) against the controller's commanded
+    attitude (the companion's /control q_com), matched by sample stamp; None without common stamps."""
+    truth = {r.data["time_boot_ms"]: r.data["q_body_to_ned"] for r in read_log(board_log, ("/truth",)).topic("/truth")}
+    worst = None
+    for r in read_log(flight_log, ("/control",)).topic("/control"):
+        q = truth.get(r.data["time_boot_ms"])
+        qc = r.data.get("q_com")
+        if q is not None and qc is not None:
+            xi = attitude_error_xi(tuple(q), tuple(qc))
+            worst = xi if worst is None else max(worst, xi)
+    return worst

@@ -130,10 +130,12 @@ class BoardCore:
             for i in range(4):
                 self._send(self.codec.raw_rpm(i, x[13 + i] * _RAD_S_TO_RPM))
 
-    def _record_truth(self) -> None:
+    def _record_truth(self, now_s: float) -> None:
+        x = self.world.state
+        if self.tap:
+            self.tap("truth", now_s, (self.world.time_boot_ms, self.world.t_s, x))
         if self.reference is None:
             return
-        x = self.world.state
         ref = self.reference(self.world.t_s)
         pe = math.dist((x[0], x[1], x[2]), ref.pos_ned_m)
         ve = math.dist((x[3], x[4], x[5]), ref.vel_ned_m_s)
@@ -180,7 +182,7 @@ class BoardCore:
             self._event(now_s, "arm", "armed: physics starts")
             self.last_cmd_s = self.last_progress_s = now_s
             self.next_tick_s = now_s + self.period_s
-            self._record_truth()
+            self._record_truth(now_s)
             self._send_sample(now_s)
         elif not arm and self.armed:
             self._finish(now_s, False, f"disarmed by the companion at t = {self.world.t_s:.3f} s")
@@ -215,12 +217,12 @@ class BoardCore:
         self.stats.commands_applied += 1
         self.cmd_log.append(cmd.omega_rad_s)
 
-    def _advance(self) -> None:
+    def _advance(self, now_s: float) -> None:
         self.world.advance(self.cmd)
-        self._record_truth()
+        self._record_truth(now_s)
 
     def _step_lockstep(self, now_s: float) -> None:
-        self._advance()
+        self._advance(now_s)
         self.last_progress_s = now_s
         if not self.world.finite():
             self._finish(now_s, True, "the simulated state is no longer finite")
@@ -268,7 +270,7 @@ class BoardCore:
             late = now_s - self.next_tick_s
             if late > self.period_s:
                 self.stats.late_periods += 1
-            self._advance()
+            self._advance(now_s)
             self.next_tick_s += self.period_s
             if not self.world.finite():
                 self._finish(now_s, True, "the simulated state is no longer finite")

@@ -140,6 +140,20 @@ _MOTOR_RPM = _object(
     ["index", "rpm", "omega_rad_s"],
 )
 
+_TRUTH = _object(
+    "fcstack true plant state (SITL only)",
+    {
+        "time_boot_ms": {**_INT, "description": "stamp of the sample sent for this state"},
+        "t_s": {**_NUMBER, "description": "simulated time since the arm, s"},
+        "pos_ned_m": _vec(3, "true position NED, m"),
+        "vel_ned_m_s": _vec(3, "true velocity NED, m/s"),
+        "q_body_to_ned": _vec(4, "true attitude w,x,y,z"),
+        "omega_body_rad_s": _vec(3, "true body rates, rad/s"),
+        "rotor_rad_s": _vec(4, "true rotor speeds Omega_1..4, rad/s"),
+    },
+    ["time_boot_ms", "t_s", "pos_ned_m", "vel_ned_m_s", "q_body_to_ned", "omega_body_rad_s", "rotor_rad_s"],
+)
+
 _LINK = _object("fcstack link counters", {}, [], {"type": ["number", "null"]})
 
 _EVENTS = _object(
@@ -158,6 +172,7 @@ CHANNELS: tuple[ChannelSpec, ...] = (
     ChannelSpec("/control", "json", "fcstack.Control", _CONTROL, "controller internals"),
     ChannelSpec("/motor_cmd", "json", "fcstack.MotorCmd", _MOTOR_CMD, "commanded rotor speeds"),
     ChannelSpec("/motor_rpm", "json", "fcstack.MotorRpm", _MOTOR_RPM, "measured rotor speed"),
+    ChannelSpec("/truth", "json", "fcstack.Truth", _TRUTH, "true plant state (SITL and board emulator)"),
     ChannelSpec("/link", "json", "fcstack.Link", _LINK, "link counters"),
     ChannelSpec("/events", "json", "fcstack.Event", _EVENTS, "arm, disarm, watchdog, rejected, info, error"),
     ChannelSpec(RAW_TOPICS["rx"], RAW_ENCODING, "", None, "raw MAVLink 2 bytes received"),

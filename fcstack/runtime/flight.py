@@ -275,7 +275,11 @@ def cmd_demo(args) -> int:
             proc.wait(10)
     result = {"out": str(out), "fly": fly_summary, "sitl": sitl_summary}
     truth = sitl_summary.get("truth", {})
-    result["tracking"] = truth
+    result["tracking"] = dict(truth)
+    if (out / "sitl.mcap").exists() and (out / "flight.mcap").exists():
+        from fcstack.logtrace import true_attitude_error_max
+
+        result["tracking"]["xi_max"] = true_attitude_error_max(out / "sitl.mcap", out / "flight.mcap")
     if not args.no_plots:
         try:
             from fcstack.runtime.logcmds import plot_log
@@ -287,7 +291,7 @@ def cmd_demo(args) -> int:
         print_json(result)
     else:
         print(f"fcstack demo: Case B spiral over MAVLink ({fly_summary.get('mode')})")
-        print(format_summary("tracking of the true state (from the SITL)", truth))
+        print(format_summary("tracking of the true state (from the SITL)", result["tracking"]))
         print(format_summary("flight (companion)", {k: v for k, v in fly_summary.items() if k != "events"}))
         print(f"logs and plots in {out}/")
     return 0 if rc == 0 and sitl_summary.get("ok") else 1

@@ -66,6 +66,11 @@ class Recorder:
         elif kind == "rpm":
             index, rpm = payload
             w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm, "omega_rad_s": rpm * 3.141592653589793 / 30.0})
+        elif kind == "truth":  # board side: the true state at the start of each period
+            stamp, t, x = payload
+            w.write("/truth", self._t(now_s, stamp), {
+                "time_boot_ms": stamp, "t_s": t, "pos_ned_m": x[0:3], "vel_ned_m_s": x[3:6],
+                "q_body_to_ned": x[6:10], "omega_body_rad_s": x[10:13], "rotor_rad_s": x[13:17]})
         elif kind == "event":
             w.event(self._t(now_s), payload["kind"], payload["text"])
 

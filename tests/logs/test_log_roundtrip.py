@@ -47,6 +47,9 @@ SAMPLES = {
     "/control": {"time_boot_ms": 8, "thrust_n": 25.5, "e_pos_ned_m": [0.1, 0.2, 0.3], "omega_cmd": [1.0] * 4},
     "/motor_cmd": {"time_boot_ms": 8, "omega_rad_s": [500.0, 501.0, 502.0, 503.0], "saturated": True},
     "/motor_rpm": {"index": 2, "rpm": 4774.6, "omega_rad_s": 500.0},
+    "/truth": {"time_boot_ms": 8, "t_s": 0.008, "pos_ned_m": [1.5, 2.5, -3.5], "vel_ned_m_s": [0.0, 0.1, 0.0],
+               "q_body_to_ned": [1.0, 0.0, 0.0, 0.0], "omega_body_rad_s": [0.0, 0.0, 0.0],
+               "rotor_rad_s": [492.6, 492.6, 492.6, 492.6]},
     "/link": {"rx_messages": 1200, "tx_messages": 600, "rejected": 0, "rtt_ms": 0.4},
 }
 RAW = {"rx": [b"\xfd\x1c\x00\x00\x01\x01\x01\x1f\x00\x00" + bytes(30), b"\xfd\x09"], "tx": [bytes(range(40))]}
