@@ -72,3 +72,24 @@ def test_help_explains_every_command():
     for cmd in ("case", "sitl", "fly", "demo", "bench", "replay", "plot", "board"):
         r = fcstack(cmd, "--help")
         assert r.returncode == 0 and "usage: fcstack" in r.stdout, cmd
+
+
+def test_case_a_writes_its_figures(tmp_path):
+    r = fcstack("case", "A", "--no-log", "--json", "--plots", str(tmp_path / "figs"))
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in (tmp_path / "figs").iterdir())
+    assert names == ["fig04-euler-failed.png", "fig05-quaternion.png", "fig06-euler.png", "fig07-rates.png",
+                     "fig08-motors.png", "fig09-xi.png"]
+    assert len(json.loads(r.stdout)["plots"]) == 6
+
+
+@pytest.mark.long
+def test_bench_quick_reports_every_figure():
+    r = fcstack("bench", "--quick", "--json", timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("controller_step", "encode_nav_sample", "decode_nav_sample", "encode_command", "decode_command",
+                "lockstep", "lockstep_logged", "logging_overhead", "real_time", "machine", "targets"):
+        assert key in d, key
+    assert d["lockstep"]["ok"] and d["real_time"]["ok"]
+    assert d["controller_step"]["median_us"] > 0 and d["lockstep"]["real_time_factor"] > 1.0
