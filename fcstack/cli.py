@@ -111,6 +111,9 @@ def cmd_case(args) -> int:
     return 1 if failed or summary.get("diverged") else 0
 
 
+GIL_SWITCH_INTERVAL_S = 0.0002
+
+
 def _terminate(signum, frame):
     raise KeyboardInterrupt
 
@@ -118,6 +121,9 @@ def _terminate(signum, frame):
 def main(argv: list[str] | None = None) -> int:
     # SIGTERM behaves like Ctrl-C from the first moment, so every stop disarms and closes its log.
     signal.signal(signal.SIGTERM, _terminate)
+    # The log writer is a thread: with CPython's default 5 ms switch interval it could hold the GIL for
+    # a whole period while the control loop waits for it. A short interval bounds that wait.
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
