@@ -55,7 +55,8 @@ def run_case(case: str, vehicle: Vehicle, gains: Gains, scenario: Scenario | Non
     return out, runs
 
 
-def _fmt(v) -> str:
+def fmt_value(v) -> str:
+    """A number or flag for a human-readable summary: 4 significant digits, true/false, - for none."""
     if isinstance(v, bool) or v is None:
         return str(v).lower() if isinstance(v, bool) else "-"
     if isinstance(v, float):
@@ -70,9 +71,9 @@ def format_summary(summary: dict) -> str:
             continue
         if isinstance(value, dict):
             lines.append(f"  {key}:")
-            lines += [f"    {k:<26} {_fmt(v)}" for k, v in value.items()]
+            lines += [f"    {k:<26} {fmt_value(v)}" for k, v in value.items()]
         else:
-            lines.append(f"  {key:<28} {_fmt(value)}")
+            lines.append(f"  {key:<28} {fmt_value(value)}")
     return "\n".join(lines)
 
 

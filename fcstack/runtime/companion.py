@@ -109,6 +109,12 @@ class Companion:
         self.state = "done"
         self.done = True
 
+    def fail(self, now_s: float, reason: str) -> None:
+        """End at once with a failure (nothing more can be sent: no board, or the link is gone)."""
+        self.exit_code, self.reason = 1, reason
+        self._event(now_s, "error", reason)
+        self._end()
+
     def abort(self, now_s: float, reason: str) -> None:
         """Stop from outside (a signal, a closed link): disarm if armed, exit non-zero."""
         self._begin_disarm(now_s, 1, reason)

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import contextlib
-import io
 import json
-import math
 import os
 import subprocess
 import sys
@@ -13,6 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from fcstack.cases import fmt_value
 from fcstack.cli import UsageError, print_json
 from fcstack.control.tlc import TlcController
 from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
@@ -58,12 +57,6 @@ def open_flight_log(args, kind, config, attachments, lockstep):
         raise UsageError(str(e)) from None
 
 
-def _fmt(x) -> str:
-    if isinstance(x, float):
-        return f"{x:.4g}" if math.isfinite(x) else str(x)
-    return str(x)
-
-
 def format_summary(title: str, d: dict, indent: str = "  ") -> str:
     lines = [title] if title else []
     for k, v in d.items():
@@ -71,10 +64,10 @@ def format_summary(title: str, d: dict, indent: str = "  ") -> str:
             lines.append(f"{indent}events:")
             lines += [f"{indent}  [{e.get('t_wall_s', 0):8.3f} s] {e['kind']}: {e['text']}" for e in v]
         elif isinstance(v, dict):
-            inner = ", ".join(f"{a}={_fmt(b)}" for a, b in v.items() if not isinstance(b, dict | list))
+            inner = ", ".join(f"{a}={fmt_value(b)}" for a, b in v.items() if not isinstance(b, dict | list))
             lines.append(f"{indent}{k}: {inner}")
         else:
-            lines.append(f"{indent}{k}: {_fmt(v)}")
+            lines.append(f"{indent}{k}: {fmt_value(v)}")
     return "\n".join(lines)
 
 
@@ -129,6 +122,16 @@ def cmd_sitl(args) -> int:
 
 
 def cmd_fly(args) -> int:
+    result = run_fly(args)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_summary("fcstack fly summary", result))
+    return 0 if result["ok"] else 1
+
+
+def run_fly(args) -> dict:
+    """Everything ``fcstack fly`` does but printing the summary, which it returns."""
     vehicle, gains = load_vehicle(args.vehicle), load_gains(args.gains)
     trajectory = load_trajectory(args.trajectory)
     if trajectory.kind == "pitch-sine":
@@ -150,16 +153,11 @@ def cmd_fly(args) -> int:
     link = open_transport(args.connect)
     if budget is not None:
         print(f"fcstack fly: serial link budget: {budget.summary()}", file=sys.stderr, flush=True)
-    result = fly(link, controller, make_reference(trajectory), duration, vehicle, args, signing,
-                 {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
-                 {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
-                  "control_hz": args.rate, "structure": controller.structure, "mode": "position",
-                  "attitude_law": "quaternion", "duration_s": duration})
-    if args.json:
-        print_json(result)
-    else:
-        print(format_summary("fcstack fly summary", result))
-    return 0 if result["ok"] else 1
+    return fly(link, controller, make_reference(trajectory), duration, vehicle, args, signing,
+               {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
+               {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
+                "control_hz": args.rate, "structure": controller.structure, "mode": "position",
+                "attitude_law": "quaternion", "duration_s": duration})
 
 
 def fly(link, controller, reference, duration, vehicle, args, signing, attachments, config) -> dict:
@@ -190,8 +188,7 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
                       f"({now - t_start:.0f} s)", file=sys.stderr, flush=True)
                 next_status = now + status_every
             if not comp.board_seen and now - t_start > args.wait:
-                comp.exit_code, comp.reason = 1, f"no board heartbeat on {args.connect} within {args.wait:g} s"
-                comp._end()
+                comp.fail(now, f"no board heartbeat on {args.connect} within {args.wait:g} s")
         if not comp.done:
             print(f"fcstack fly: board found ({'lockstep' if comp.lockstep else 'real time'}); arming",
                   file=sys.stderr, flush=True)
@@ -207,9 +204,7 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
         comp.abort(time.monotonic(), "interrupted")
         _drain(link, comp)
     except LinkClosed as e:
-        comp.exit_code, comp.reason = 1, f"link lost: {e}: treated as navigation loss"
-        comp._event(time.monotonic(), "error", comp.reason)
-        comp._end()
+        comp.fail(time.monotonic(), f"link lost: {e}: treated as navigation loss")
     finally:
         link.close()
         if rec is not None:
@@ -262,11 +257,7 @@ def cmd_demo(args) -> int:
                     "--duration", str(args.duration or scenario.duration_s), "--rate", str(scenario.control_hz)]
         from fcstack.cli import build_parser
 
-        fargs = build_parser().parse_args(fly_args)
-        buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):
-            rc = cmd_fly(fargs)
-        fly_summary = json.loads(buf.getvalue())
+        fly_summary = run_fly(build_parser().parse_args(fly_args))
         sitl_out, _ = proc.communicate(timeout=30)
         sitl_summary = json.loads(sitl_out) if sitl_out.strip() else {}
     finally:
@@ -281,17 +272,18 @@ def cmd_demo(args) -> int:
 
         result["tracking"]["xi_max"] = true_attitude_error_max(out / "sitl.mcap", out / "flight.mcap")
     if not args.no_plots:
-        try:
-            from fcstack.runtime.logcmds import plot_log
+        from fcstack.runtime.logcmds import plot_log
 
+        try:
             result["plots"] = [str(p) for p in plot_log(out / "flight.mcap", out / "plots")]
-        except ImportError:
+        except UsageError as e:  # e.g. matplotlib missing: the flight itself still counts
+            print(f"fcstack demo: no plots: {e}", file=sys.stderr)
             result["plots"] = []
     if args.json:
         print_json(result)
     else:
-        print(f"fcstack demo: Case B spiral over MAVLink ({fly_summary.get('mode')})")
+        print(f"fcstack demo: {scenario.name} ({scenario.trajectory.kind}) over MAVLink ({fly_summary.get('mode')})")
         print(format_summary("tracking of the true state (from the SITL)", result["tracking"]))
         print(format_summary("flight (companion)", {k: v for k, v in fly_summary.items() if k != "events"}))
         print(f"logs and plots in {out}/")
-    return 0 if rc == 0 and sitl_summary.get("ok") else 1
+    return 0 if fly_summary["ok"] and sitl_summary.get("ok") else 1
