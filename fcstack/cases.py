@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 
 from fcstack.params import Gains, Scenario, Vehicle, load_scenario
-from fcstack.sim import RunResult, case_a_metrics, case_b_metrics
-from fcstack.sim import run_scenario as _run
+from fcstack.sim import RunResult, case_a_metrics, case_b_metrics, run_scenario
 
 CASE_SCENARIOS = {"A": "case-a", "B": "case-b", "C": "case-b"}
 _A_QUAT_KEYS = ("xi_final", "xi_max_10_20", "pitch_err_max_deg_10_20", "motor_max_rad_s", "saturated_steps",
@@ -27,16 +26,15 @@ def run_case(case: str, vehicle: Vehicle, gains: Gains, scenario: Scenario | Non
     """
     scenario = scenario or load_scenario(CASE_SCENARIOS[case])
 
-    def run_scenario(vehicle, gains, scenario, attitude_law="quaternion", structure=None):
+    def fly(attitude_law: str = "quaternion", structure: str | None = None) -> RunResult:
         label = {"A": attitude_law, "B": "B", "C": structure}[case]
         rec = recorders(label, attitude_law, structure or scenario.structure or gains.structure) if recorders else None
-        return _run(vehicle, gains, scenario, attitude_law, structure, recorder=rec)
+        return run_scenario(vehicle, gains, scenario, attitude_law, structure, recorder=rec)
 
     if case == "A":
         if scenario.mode != "attitude":
             raise ValueError(f"case A needs an attitude-mode scenario, not {scenario.name!r}")
-        q = run_scenario(vehicle, gains, scenario, "quaternion")
-        e = run_scenario(vehicle, gains, scenario, "euler")
+        q, e = fly("quaternion"), fly("euler")
         out = {"case": "A", "scenario": scenario.name,
                "quaternion": _pick(case_a_metrics(q), _A_QUAT_KEYS),
                "euler": _pick(case_a_metrics(e), _A_EULER_KEYS)}
@@ -44,12 +42,11 @@ def run_case(case: str, vehicle: Vehicle, gains: Gains, scenario: Scenario | Non
     if scenario.mode != "position":
         raise ValueError(f"case {case} needs a position-mode scenario, not {scenario.name!r}")
     if case == "B":
-        r = run_scenario(vehicle, gains, scenario)
+        r = fly()
         out = {"case": "B", "scenario": scenario.name, "structure": r.structure,
                **_pick(case_b_metrics(r), _B_KEYS)}
         return out, {"B": r}
-    runs: dict[str, RunResult] = {s: run_scenario(vehicle, gains, scenario, structure=s)
-                                  for s in ("improved", "traditional")}
+    runs: dict[str, RunResult] = {s: fly(structure=s) for s in ("improved", "traditional")}
     out = {"case": "C", "scenario": scenario.name,
            **{s: _pick(case_b_metrics(r), _B_KEYS) for s, r in runs.items()}}
     return out, runs

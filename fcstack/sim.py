@@ -68,7 +68,11 @@ class RunResult:
     trace: Trace
     saturated_steps: int
     nonfinite: bool
-    commands: list  # every motor command, in order
+
+    @property
+    def commands(self) -> list:
+        """Every motor command as the plant received it (float32), in order."""
+        return self.trace.cmd
 
 
 def run_scenario(
@@ -90,7 +94,6 @@ def run_scenario(
     reference = make_reference(scenario.trajectory)
     n = round((duration_s or scenario.duration_s) * scenario.control_hz)
     tr = Trace()
-    commands = []
     nonfinite = False
     outer = ctrl.att_outer if attitude_law == "quaternion" else ctrl.euler_outer
     for _ in range(n + 1):
@@ -120,12 +123,11 @@ def run_scenario(
         tr.force_com.append(tuple(ctrl.pos_inner.f_com))
         tr.xi.append(attitude_error_xi(q_true, q_com))
         tr.cmd.append(cmd)
-        commands.append(cmd)
         if not world.finite() or abs(x[10]) + abs(x[11]) + abs(x[12]) > 1e3:
             nonfinite = True
             break
         world.advance(cmd)
-    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite, commands)
+    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite)
 
 
 # --- figures of merit ----------------------------------------------------------------------------------
