@@ -241,25 +241,15 @@ def _fly_through_faults(tmp_path: Path, seed: int) -> tuple[Flight, dict, Path, 
     return f, s, capture, fly_log
 
 
-def _lost_arm_ack(f: Flight, s: dict) -> bool:
-    """The companion never flew because the board's COMMAND_ACK was lost: the board armed, waited 200 ms
-    for a command while the companion waited 500 ms to ask again, and its watchdog ended the run."""
-    return f.summary is not None and f.summary["samples"] == 0 and "command watchdog" in s["reason"]
-
-
 @pytest.mark.long
-def test_bit_errors_and_drops(tmp_path, cref):
-    # A lost ACK (about 3 % of runs at these rates) ends the run at the arm, before any control:
-    # that arming race is not what this test is about, so it flies again with the next seed.
-    for seed in (3, 4, 5):
-        f, s, capture, fly_log = _fly_through_faults(tmp_path, seed)
-        if not _lost_arm_ack(f, s):
-            break
+@pytest.mark.parametrize("seed", [3, 4])
+def test_bit_errors_and_drops(tmp_path, cref, seed):
+    f, s, capture, fly_log = _fly_through_faults(tmp_path, seed)
     assert f.summary is not None and f.rc in (0, 1), f.stderr
     assert f.summary["sim_time_s"] >= 9.9, f.summary["reason"]
-    # Bounded, not as tight as on a clean line: about 14 % of the navigation samples are lost, and the
-    # controller's fixed-period differentiators see each gap as one period (clean: 0.37 m rms, 0.86 m max).
-    assert_tracks(s["truth"], rms_m=2.0, max_m=5.0)
+    # About 14 % of the navigation samples are lost on this line; the controller steps by the time
+    # between the samples it gets, so the foundation's Case B bounds still hold.
+    assert_tracks(s["truth"], rms_m=1.5, max_m=3.0)
     link = f.summary["link"]
     assert link["crc_errors"] + link["parse_errors"] > 0
     assert s["link"]["crc_errors"] + s["link"]["parse_errors"] > 0
