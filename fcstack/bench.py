@@ -13,6 +13,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import timeit
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -24,6 +25,7 @@ from fcstack.params import load_gains, load_scenario, load_vehicle
 from fcstack.runtime.loop import percentile
 from fcstack.sim import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
+from fcstack.types import NavSample
 from sitl.world import World
 
 
@@ -76,6 +78,45 @@ def bench_codec(n: int) -> dict:
         dec_cmd.append(t4 - t3)
     return {"encode_nav_sample": _stats_us(enc_nav), "decode_nav_sample": _stats_us(dec_nav),
             "encode_command": _stats_us(enc_cmd), "decode_command": _stats_us(dec_cmd)}
+
+
+def bench_codec_vs_pymavlink(n: int) -> dict:
+    """Our codec against plain pymavlink on the same messages, in the same run (ratios hold across machines)."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    act = [110.5, 220.25, 330.0, 999.9]
+    codec, mav = MavlinkCodec(*COMPANION), mavlink.MAVLink(None, *COMPANION)
+    tx = MavlinkCodec(*BOARD)
+    frame = tx.attitude_quaternion(4, (1.0, 0.0, 0.0, 0.0), (0.1, 0.2, 0.3)) + tx.local_position_ned(
+        4, (1.0, 2.0, 3.0), (0.1, 0.2, 0.3))
+    rx, pm = MavlinkCodec(*COMPANION), mavlink.MAVLink(None, *COMPANION)
+
+    def best_us(fn) -> float:
+        return min(timeit.repeat(fn, number=n, repeat=5)) / n * 1e6
+
+    ours_enc = best_us(lambda: codec.actuator_output_status(4000, act))
+    pm_enc = best_us(lambda: mavlink.MAVLink_actuator_output_status_message(4_000_000, 15, act + [0.0] * 28).pack(mav))
+    ours_dec, pm_dec = best_us(lambda: rx.feed(frame)), best_us(lambda: pm.parse_buffer(frame))
+    return {"encode_command_us": {"fcstack": round(ours_enc, 2), "pymavlink": round(pm_enc, 2),
+                                  "speedup": round(pm_enc / ours_enc, 2)},
+            "decode_nav_sample_us": {"fcstack": round(ours_dec, 2), "pymavlink": round(pm_dec, 2),
+                                     "speedup": round(pm_dec / ours_dec, 2)}}
+
+
+def bench_log_write(n: int) -> dict:
+    """What a log record costs the control loop's thread (the writer thread does the encoding)."""
+    from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+
+    nav = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
+    with tempfile.TemporaryDirectory() as tmp:
+        w = FlightLogWriter(Path(tmp) / "cost.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0)
+        out = {
+            "write_nav": min(timeit.repeat(lambda: w.write("/nav", 4_000_000, nav), number=n, repeat=3)) / n * 1e6,
+            "write_raw": min(timeit.repeat(lambda: w.write_raw("rx", 4_000_000, bytes(84)), number=n, repeat=3))
+            / n * 1e6,
+        }
+        w.close()
+    return {k: round(v, 3) for k, v in out.items()}
 
 
 def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, log: Path | None) -> dict:
@@ -165,6 +206,8 @@ def cmd_bench(args) -> int:
     out = {"machine": machine()}
     out.update(bench_controller(2000 if quick else 10000))
     out.update(bench_codec(2000 if quick else 20000))
+    out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
+    out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
     out["targets"] = {

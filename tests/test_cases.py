@@ -1,4 +1,4 @@
-"""The paper's cases A, B and C: the closed-loop bounds of the foundation issue."""
+"""The paper's cases A, B and C: the closed-loop bounds they must meet."""
 
 import math
 

@@ -12,7 +12,7 @@ def fcstack(*args, timeout=120):
                           timeout=timeout)
 
 
-def test_case_a_json_is_one_object_with_the_issue_keys(tmp_path):
+def test_case_a_json_is_one_object_with_the_documented_keys(tmp_path):
     r = fcstack("case", "A", "--json", "--log", str(tmp_path / "a.mcap"))
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)

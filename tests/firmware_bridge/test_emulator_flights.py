@@ -248,7 +248,7 @@ def test_bit_errors_and_drops(tmp_path, cref, seed):
     assert f.summary is not None and f.rc in (0, 1), f.stderr
     assert f.summary["sim_time_s"] >= 9.9, f.summary["reason"]
     # About 14 % of the navigation samples are lost on this line; the controller steps by the time
-    # between the samples it gets, so the foundation's Case B bounds still hold.
+    # between the samples it gets, so Case B's in-process bounds still hold.
     assert_tracks(s["truth"], rms_m=1.5, max_m=3.0)
     link = f.summary["link"]
     assert link["crc_errors"] + link["parse_errors"] > 0

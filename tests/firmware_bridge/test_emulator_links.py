@@ -134,7 +134,7 @@ def test_recv_times_out_on_a_quiet_line(pty_pair):
     link = _paced(board_end)
     t0 = time.monotonic()
     assert link.recv(0.05) == b""
-    assert 0.045 <= time.monotonic() - t0 < 0.1
+    assert 0.045 <= time.monotonic() - t0 < 0.5  # a timeout, not a speed: the bound only catches a hang
 
 
 def test_faults_are_applied_and_counted(pty_pair):

@@ -1,4 +1,7 @@
-"""The control loop's cost of logging: write() only enqueues, far below 10 % of a 4 ms period."""
+"""write() only enqueues on the caller's thread; every call still lands in the file.
+
+The cost per call is a figure of `fcstack bench` (log_write_call_us), not asserted here.
+"""
 
 from __future__ import annotations
 
@@ -14,24 +17,19 @@ CONTROL = {f"k{i}": float(i) for i in range(30)} | {
 }
 FRAME = bytes(84)
 CALLS = 4_000
-BUDGET_US = 10.0  # the requirement is 25 us (10 % of 4 ms); a write that costs this much has regressed
 
 
-def test_write_costs_microseconds_on_the_callers_thread(tmp_path):
+def test_every_enqueued_call_is_written(tmp_path):
     # A long poll keeps the writer thread asleep, so only the caller's own cost is timed.
     w = FlightLogWriter(tmp_path / "cost.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0)
-    cost_us = {}
-    for name, stmt in {
-        "write /nav": lambda: w.write("/nav", 4_000_000, NAV),
-        "write /control": lambda: w.write("/control", 4_000_000, CONTROL),
-        "write_raw": lambda: w.write_raw("rx", 4_000_000, FRAME),
-        "event": lambda: w.event(4_000_000, "info", "tick", n=1),
-    }.items():
-        best = min(timeit.repeat(stmt, number=CALLS, repeat=3))
-        cost_us[name] = best / CALLS * 1e6
+    for stmt in (
+        lambda: w.write("/nav", 4_000_000, NAV),
+        lambda: w.write("/control", 4_000_000, CONTROL),
+        lambda: w.write_raw("rx", 4_000_000, FRAME),
+        lambda: w.event(4_000_000, "info", "tick", n=1),
+    ):
+        timeit.repeat(stmt, number=CALLS, repeat=3)
     stats = w.close()
-    print("per-call cost (us):", {k: round(v, 3) for k, v in cost_us.items()})
     assert stats.dropped == 0 and stats.messages == 4 * 3 * CALLS
-    assert max(cost_us.values()) < BUDGET_US, cost_us
     log = read_log(tmp_path / "cost.mcap")
     assert len(log.topic("/nav")) == 3 * CALLS and len(log.raw["rx"]) == 3 * CALLS

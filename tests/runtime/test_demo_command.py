@@ -33,7 +33,7 @@ def test_demo_prints_one_json_object_and_tracks_the_spiral(tmp_path):
 
 @pytest.mark.long
 def test_full_demo_flies_case_b_within_bounds_and_its_log_replays_exactly(tmp_path):
-    """The README's main job end to end: Case B over MAVLink, the foundation's bounds, replay 0.0, plots."""
+    """The README's main job end to end: Case B over MAVLink within the in-process bounds, replay 0.0, plots."""
     out = tmp_path / "demo"
     proc = subprocess.run([sys.executable, "-m", "fcstack", "demo", "--out", str(out), "--json"],
                           capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=300)
