@@ -18,11 +18,11 @@ from firmware_bridge.contract import SERIAL_BAUD
 from firmware_bridge.line import LineError, SerialLine
 from firmware_bridge.paced_link import PacedLink
 from firmware_bridge.pty_link import PtyLink
-from fcstack.cli import UsageError, print_json
+from fcstack.cli import UsageError
 from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
 from fcstack.link.errors import LinkClosed, LinkError
 from fcstack.params import load_scenario, load_vehicle
-from fcstack.runtime.flight import format_summary, open_flight_log, open_transport, signing_from_args
+from fcstack.runtime.flight import open_flight_log, open_transport, report, signing_from_args
 from fcstack.runtime.loop import run
 from sitl.board import BoardCore
 
@@ -159,14 +159,14 @@ def cmd_board(args) -> int:
               file=sys.stderr, flush=True)
         run(link, board, raw_tap=raw_tap if rec is not None or capture is not None else None)
     except KeyboardInterrupt:
-        board._finish(time.monotonic(), True, "interrupted")
+        board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
-        board._finish(time.monotonic(), True, f"link closed: {e}")
+        board.finish(time.monotonic(), True, f"link closed: {e}")
     except LinkError as e:
-        board._finish(time.monotonic(), True, f"link failed: {e}")
+        board.finish(time.monotonic(), True, f"link failed: {e}")
     finally:
         with contextlib.suppress(LinkError, OSError):  # the companion may be gone already
-            for data in board.outbox:  # what a failure's _finish queued (the disarmed heartbeat)
+            for data in board.outbox:  # what a failure's finish queued (the disarmed heartbeat)
                 link.send(data)
             board.outbox.clear()
             link.drain(_DRAIN_S)
@@ -183,8 +183,4 @@ def cmd_board(args) -> int:
     summary["line_up"] = line["up"]
     if writer is not None:
         summary["log"] = str(writer.path)
-    if args.json:
-        print_json(summary)
-    else:
-        print(format_summary("fcstack board summary", summary))
-    return 0 if summary["ok"] else 1
+    return report(summary, args.json, "fcstack board summary")

@@ -141,7 +141,7 @@ class BoardCore:
         ve = math.dist((x[3], x[4], x[5]), ref.vel_ned_m_s)
         self.track.append((self.world.t_s, pe, ve))
 
-    def _finish(self, now_s: float, failed: bool, reason: str) -> None:
+    def finish(self, now_s: float, failed: bool, reason: str) -> None:
         if self.done:
             return
         self.done, self.failed, self.reason = True, failed, reason
@@ -185,7 +185,7 @@ class BoardCore:
             self._record_truth(now_s)
             self._send_sample(now_s)
         elif not arm and self.armed:
-            self._finish(now_s, False, f"disarmed by the companion at t = {self.world.t_s:.3f} s")
+            self.finish(now_s, False, f"disarmed by the companion at t = {self.world.t_s:.3f} s")
 
     def _on_command(self, msg, now_s: float) -> None:
         if not self.armed:
@@ -225,9 +225,9 @@ class BoardCore:
         self._advance(now_s)
         self.last_progress_s = now_s
         if not self.world.finite():
-            self._finish(now_s, True, "the simulated state is no longer finite")
+            self.finish(now_s, True, "the simulated state is no longer finite")
         elif self.world.t_s > self.duration_s + 1e-9:
-            self._finish(now_s, False, f"duration {self.duration_s:g} s reached")
+            self.finish(now_s, False, f"duration {self.duration_s:g} s reached")
         else:
             self._send_sample(now_s)
 
@@ -248,7 +248,7 @@ class BoardCore:
             return min(self.next_hb_s, self.next_tick_s)
         if self.lockstep:
             if now_s - self.last_progress_s >= LOCKSTEP_NO_PROGRESS_S:
-                self._finish(now_s, True, "lockstep: no valid answer for 2 s: run ended")
+                self.finish(now_s, True, "lockstep: no valid answer for 2 s: run ended")
                 return now_s
             if now_s - self.sent_pending_s >= LOCKSTEP_RESEND_S:
                 # Framed anew, not the same bytes: a signed copy would be dropped as a replay, and a
@@ -264,7 +264,7 @@ class BoardCore:
             self._send(self.codec.statustext("command watchdog: no motor command for 200 ms, motors stopped",
                                              mavlink.MAV_SEVERITY_CRITICAL))
             self._event(now_s, "watchdog", f"command watchdog after {now_s - self.last_cmd_s:.3f} s: motors 0, disarmed")
-            self._finish(now_s, True, "command watchdog: motors stopped and disarmed")
+            self.finish(now_s, True, "command watchdog: motors stopped and disarmed")
             return now_s
         if now_s >= self.next_tick_s:
             late = now_s - self.next_tick_s
@@ -273,10 +273,10 @@ class BoardCore:
             self._advance(now_s)
             self.next_tick_s += self.period_s
             if not self.world.finite():
-                self._finish(now_s, True, "the simulated state is no longer finite")
+                self.finish(now_s, True, "the simulated state is no longer finite")
                 return now_s
             if self.world.t_s > self.duration_s + 1e-9:
-                self._finish(now_s, False, f"duration {self.duration_s:g} s reached")
+                self.finish(now_s, False, f"duration {self.duration_s:g} s reached")
                 return now_s
             self._send_sample(now_s)
         return min(self.next_hb_s, self.next_tick_s, self.last_cmd_s + CMD_WATCHDOG_S)

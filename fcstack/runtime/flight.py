@@ -57,6 +57,15 @@ def open_flight_log(args, kind, config, attachments, lockstep):
         raise UsageError(str(e)) from None
 
 
+def report(summary: dict, as_json: bool, title: str) -> int:
+    """Print a run's summary (one JSON object, or readable text); its exit status."""
+    if as_json:
+        print_json(summary)
+    else:
+        print(format_summary(title, summary))
+    return 0 if summary["ok"] else 1
+
+
 def format_summary(title: str, d: dict, indent: str = "  ") -> str:
     lines = [title] if title else []
     for k, v in d.items():
@@ -98,9 +107,9 @@ def cmd_sitl(args) -> int:
         run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if args.lockstep else 0.0,
             wake_early_s=0.0 if args.lockstep else REAL_TIME_WAKE_EARLY_S)
     except KeyboardInterrupt:
-        board._finish(time.monotonic(), True, "interrupted")
+        board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
-        board._finish(time.monotonic(), True, f"link closed: {e}")
+        board.finish(time.monotonic(), True, f"link closed: {e}")
     finally:
         link.close()
         if writer is not None:
@@ -111,23 +120,14 @@ def cmd_sitl(args) -> int:
         summary["link"]["dropped_foreign"] = link.dropped_foreign
     if writer is not None:
         summary["log"] = str(writer.path)
-    if args.json:
-        print_json(summary)
-    else:
-        print(format_summary("fcstack sitl summary", summary))
-    return 0 if summary["ok"] else 1
+    return report(summary, args.json, "fcstack sitl summary")
 
 
 # --- fcstack fly --------------------------------------------------------------------------------------
 
 
 def cmd_fly(args) -> int:
-    result = run_fly(args)
-    if args.json:
-        print_json(result)
-    else:
-        print(format_summary("fcstack fly summary", result))
-    return 0 if result["ok"] else 1
+    return report(run_fly(args), args.json, "fcstack fly summary")
 
 
 def run_fly(args) -> dict:
