@@ -21,6 +21,7 @@ void board_rx_init(board_rx_t *rx, uint8_t chan, float omega_max_rad_s, uint32_t
     rx->compid = (uint8_t)BOARD_RX_COMPID;
     rx->omega_max_rad_s = omega_max_rad_s;
     rx->watchdog_ms = watchdog_ms;
+    rx->frame_start = -1;
     mavlink_reset_channel_status(chan);
 }
 
@@ -121,7 +122,13 @@ board_rx_event_t board_rx_handle(board_rx_t *rx, const mavlink_message_t *msg, u
     }
 }
 
-board_rx_event_t board_rx_push(board_rx_t *rx, uint8_t byte, uint32_t now_ms)
+static bool parser_idle(const board_rx_t *rx)
+{
+    return mavlink_get_channel_status(rx->chan)->parse_state <= MAVLINK_PARSE_STATE_IDLE;
+}
+
+static board_rx_event_t parse_byte(board_rx_t *rx, uint8_t byte, uint32_t now_ms, bool *completed,
+                                   bool *failed)
 {
     /* mavlink_parse_char flags a bad CRC or unknown id in the channel's parse_error after the call
        (cleared on the next one), and hands back in packet_rx_drop_count the count from before that
@@ -131,8 +138,64 @@ board_rx_event_t board_rx_push(board_rx_t *rx, uint8_t byte, uint32_t now_ms)
     mavlink_message_t msg;
     mavlink_status_t status;
     const uint8_t got = mavlink_parse_char(rx->chan, byte, &msg, &status);
-    rx->counters.parse_errors += (uint32_t)(status.packet_rx_drop_count - carried) + chan_status->parse_error;
+    const uint32_t errors = (uint32_t)(status.packet_rx_drop_count - carried) + chan_status->parse_error;
+    rx->counters.parse_errors += errors;
+    *completed = got != 0;
+    *failed = got == 0 && errors > 0;
     return got ? board_rx_handle(rx, &msg, now_ms) : BOARD_RX_NONE;
+}
+
+/* Drop the first `count` bytes of the replay buffer. */
+static void replay_drop(board_rx_t *rx, uint16_t count)
+{
+    memmove(rx->replay, rx->replay + count, (size_t)(rx->replay_n - count));
+    rx->replay_n = (uint16_t)(rx->replay_n - count);
+    rx->replay_pos = (uint16_t)(rx->replay_pos - count);
+}
+
+board_rx_event_t board_rx_push(board_rx_t *rx, uint8_t byte, uint32_t now_ms)
+{
+    board_rx_event_t last = BOARD_RX_NONE;
+    if (rx->replay_n >= sizeof rx->replay) {
+        /* Unreachable: the buffer starts at the current frame's start byte, and a frame attempt
+           ends within MAVLINK_MAX_PACKET_LEN bytes. Never overrun all the same. */
+        rx->replay_n = rx->replay_pos = 0;
+        rx->frame_start = -1;
+        mavlink_reset_channel_status(rx->chan);
+    }
+    rx->replay[rx->replay_n++] = byte;
+    while (rx->replay_pos < rx->replay_n) {
+        const uint8_t b = rx->replay[rx->replay_pos++];
+        if (rx->frame_start < 0) {
+            if (b != MAVLINK_STX && b != MAVLINK_STX_MAVLINK1) {
+                replay_drop(rx, rx->replay_pos); /* noise between frames, which the parser skips too */
+                continue;
+            }
+            replay_drop(rx, (uint16_t)(rx->replay_pos - 1)); /* the buffer now starts at this start byte */
+            rx->frame_start = 0;
+        }
+        bool completed = false, failed = false;
+        const board_rx_event_t ev = parse_byte(rx, b, now_ms, &completed, &failed);
+        if (completed) {
+            rx->frame_start = -1;
+            replay_drop(rx, rx->replay_pos);
+        } else if (failed || parser_idle(rx)) {
+            /* The frame begun at the buffer's start failed (the parser may already have taken this
+               byte as a new start: it is parsed again below anyway). What followed its start byte
+               may hold intact frames it swallowed: parse it again. */
+            mavlink_reset_channel_status(rx->chan);
+            rx->frame_start = -1;
+            rx->replay_pos = 1;
+            replay_drop(rx, 1);
+        }
+        if (ev != BOARD_RX_NONE) {
+            last = ev;
+            if (rx->sink) {
+                rx->sink(ev, now_ms, rx->sink_ctx);
+            }
+        }
+    }
+    return last;
 }
 
 board_rx_event_t board_rx_tick(board_rx_t *rx, uint32_t now_ms)

@@ -61,11 +61,23 @@ typedef struct {
     uint64_t last_time_usec;  /* time_usec of the last accepted command */
     float motor_rad_s[BOARD_RX_MOTORS];
     board_rx_counters_t counters;
+    /* Bytes since the start byte of the frame being parsed. When that frame fails its CRC, the bytes
+       after its start byte are parsed again: a corrupted length can swallow an intact frame, and a
+       start byte found inside a payload can chain such false starts, which the plain parser never
+       undoes. At most one frame long, so fixed-size. */
+    uint8_t replay[MAVLINK_MAX_PACKET_LEN + 1];
+    uint16_t replay_n;
+    uint16_t replay_pos;
+    int16_t frame_start;      /* 0 while a frame (starting at replay[0]) is being parsed, -1 between frames */
+    /* Optional: called for every event as it happens (one pushed byte can complete several frames
+       when a failed frame is parsed again). */
+    void (*sink)(board_rx_event_t ev, uint32_t now_ms, void *ctx);
+    void *sink_ctx;
 } board_rx_t;
 
 void board_rx_init(board_rx_t *rx, uint8_t chan, float omega_max_rad_s, uint32_t watchdog_ms);
 
-/* One received byte at now_ms; returns what the byte completed. */
+/* One received byte at now_ms; returns the last thing it completed (every one goes to the sink). */
 board_rx_event_t board_rx_push(board_rx_t *rx, uint8_t byte, uint32_t now_ms);
 
 /* One decoded frame at now_ms (what board_rx_push does once a frame is complete). */

@@ -51,6 +51,12 @@ static int fail(unsigned long line, const char *what)
     return 2;
 }
 
+static void sink(board_rx_event_t ev, uint32_t t_ms, void *ctx)
+{
+    (void)ctx;
+    print_event(ev, t_ms);
+}
+
 int main(int argc, char **argv)
 {
     float omega_max_rad_s = BOARD_RX_DEFAULT_OMEGA_MAX_RAD_S;
@@ -67,6 +73,7 @@ int main(int argc, char **argv)
         }
     }
     board_rx_init(&rx, MAVLINK_COMM_0, omega_max_rad_s, BOARD_RX_COMMAND_WATCHDOG_MS);
+    rx.sink = sink;
 
     unsigned long line = 0;
     int c = getchar();
@@ -84,7 +91,7 @@ int main(int argc, char **argv)
             const int hi = hex_value(c);
             const int lo = hex_value(getchar());
             if (hi < 0 || lo < 0) return fail(line, "expected pairs of hex digits");
-            print_event(board_rx_push(&rx, (uint8_t)(hi * 16 + lo), t_ms), t_ms);
+            (void)board_rx_push(&rx, (uint8_t)(hi * 16 + lo), t_ms); /* events arrive through sink */
             c = getchar();
         }
         if (c == '\n') c = getchar();

@@ -256,10 +256,11 @@ def test_parser_resynchronises_after_a_flipped_bit_a_cut_frame_and_a_bad_flag(cr
     bad_flags[2] = 0x02  # an incompatibility flag this parser does not know: dropped at the header
     stream = frames[0] + flipped + frames[2] + frames[3][:20] + frames[4] + bad_flags + frames[6]
     lines = run_cref(cref, [(0, arm(mav)), (1, stream), (2, command(mav, 7, [7.0] * 4))])
-    # Frame 4 is lost with the cut frame 3: the parser takes its first bytes as 3's missing payload.
-    assert [line.time_usec for line in events_of(lines, "cmd")] == [0, 2, 6, 7]
+    # The cut frame 3 takes frame 4's first bytes as its missing payload and fails its CRC; the
+    # receive path then parses again from the byte after 3's start and finds frame 4 intact.
+    assert [line.time_usec for line in events_of(lines, "cmd")] == [0, 2, 4, 6, 7]
     counters, _ = final(lines)
-    assert counters["parse_errors"] == 3 and counters["frames"] == 5
+    assert counters["frames"] == 6 and counters["parse_errors"] >= 3
 
 
 def test_noisy_line_decodes_intact_commands_exactly_and_accepts_no_corrupted_one(cref, mav):
@@ -298,3 +299,49 @@ def test_noisy_line_decodes_intact_commands_exactly_and_accepts_no_corrupted_one
     assert len(decoded) >= 4000 - 2 * corrupted
     assert counters["commands"] == counters["frames"] - 1 == len(decoded)
     assert counters["parse_errors"] > corrupted // 2
+
+
+def test_intact_frames_swallowed_by_a_corrupted_length_are_still_decoded(cref, mav):
+    """A flipped length makes one bad frame eat the next ones; parsing again after its CRC failure
+    finds them. With the length ending the bad frame exactly on a start byte (the plain parser then
+    jumps straight into that frame, skipping the swallowed one), nothing is lost either."""
+    frames = [command(mav, k, [float(k) + 0.5] * 4) for k in range(6)]
+    assert {len(f) for f in frames} == {40}  # zero-truncated; the offsets below rely on it
+    for bad_len in (120, 40 * 2 - 11):  # the plain parser loses frames 1-3, and frame 1
+        bad = bytearray(frames[0])
+        bad[1] = bad_len
+        lines = run_cref(cref, [(0, arm(mav)), (1, bytes(bad) + b"".join(frames[1:]))])
+        assert [line.time_usec for line in events_of(lines, "cmd")] == [1, 2, 3, 4, 5], bad_len
+        assert [line.omega_rad_s for line in events_of(lines, "cmd")][0] == (1.5,) * 4
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_on_a_noisy_line_every_intact_command_is_decoded_and_no_corrupted_one(cref, mav, seed):
+    """2e-4 bit errors and 0.2 % dropped bytes, 3000 commands: what arrived intact is decoded to the
+    bit, nothing else is (all but the last frame's worth of bytes, see the flight test)."""
+    rng = random.Random(seed)
+    line = SerialLine(921600, bit_error_rate=2e-4, drop_rate=0.002, seed=seed)
+    sent, events, t = {}, [], 0.0
+    frames = [arm(mav) for _ in range(5)]
+    for k in range(1, 3000):
+        omega = [rng.uniform(0.0, 1000.0) for _ in range(4)]
+        frames.append(command(mav, k * 4000, omega))
+    for frame in frames:
+        line.write(frame, t)
+        t += 0.004
+        events.append((int(t * 1000), line.read(t)))
+    out = run_cref(cref, events)
+    rx = b"".join(data for _, data in events)
+    decoded = {ln.time_usec: ln.omega_rad_s for ln in events_of(out, "cmd")}
+    plain = mavlink.MAVLink(None)
+    must = 0
+    for frame in frames[5:]:
+        msg = plain.parse_buffer(frame)[0]
+        sent[msg.time_usec] = tuple(msg.actuator[:4])
+        p = rx.find(frame)
+        if 0 <= p <= len(rx) - len(frame) - 280:
+            must += 1
+            assert msg.time_usec in decoded, msg.time_usec
+    assert must > 2000 and line.bits_flipped > 0 and line.bytes_dropped > 0
+    for time_usec, omega in decoded.items():
+        assert omega == sent[time_usec]  # float32 on both sides: exact

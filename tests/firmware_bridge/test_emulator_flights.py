@@ -270,22 +270,19 @@ def test_bit_errors_and_drops(tmp_path, cref, seed):
     counters = next(line.counters for line in out if line.kind == "counters")
     assert counters["parse_errors"] > 0
 
-    # Every command frame that arrived unaltered after at least 300 clean bytes (longer than any
-    # frame a corrupted header can make the parser swallow) is among the decoded ones.
+    # Every command frame that arrived unaltered is among the decoded ones: after a frame fails its
+    # CRC the receive path parses again from the byte after that frame's start, so neither a
+    # corrupted length nor a chain of false start bytes can swallow an intact frame. (Only the last
+    # frame's worth of bytes of the capture is left out: a bad frame begun there had no bytes left
+    # to fail on before the run ended.)
     rx = b"".join(data for _, data in events)
-    clean = bytearray(len(rx))
-    at = []
-    for frame in frames:
-        p = rx.find(frame)
-        if p >= 0:
-            clean[p:p + len(frame)] = b"\x01" * len(frame)
-        at.append(p)
     got = {line.time_usec for line in decoded}
     must = set()
     mav = mavlink.MAVLink(None)
-    for frame, p in zip(frames, at):
+    for frame in frames:
         msgs = mav.parse_buffer(frame) or []
-        if p >= 300 and msgs and msgs[0].get_type() == "ACTUATOR_OUTPUT_STATUS" and all(clean[p - 300:p]):
+        p = rx.find(frame)
+        if msgs and msgs[0].get_type() == "ACTUATOR_OUTPUT_STATUS" and 0 <= p <= len(rx) - len(frame) - 280:
             must.add(msgs[0].time_usec)
     assert len(must) > 0.5 * len(sent)
     assert must <= got, sorted(must - got)[:5]
