@@ -11,6 +11,7 @@ import struct
 from dataclasses import dataclass, field
 
 from fcstack.control.tlc import TlcController
+from fcstack.link.nav import unit_quaternion
 from fcstack.params import Gains, Scenario, Vehicle
 from fcstack.quat import attitude_error_xi, qconj, qmul, quat_from_euler, same_hemisphere
 from fcstack.trajectory import make_reference
@@ -27,14 +28,12 @@ def f32(x: float) -> float:
 
 def wire_sample(s: NavSample) -> NavSample:
     """The sample as the companion sees it after the wire: float32 fields, the quaternion renormalized
-    with the same arithmetic as ``NavAssembler``."""
-    q0, q1, q2, q3 = (f32(v) for v in s.q_body_to_ned)
-    n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    by the same function as ``NavAssembler``."""
     return NavSample(
         s.time_boot_ms,
         tuple(f32(v) for v in s.pos_ned_m),
         tuple(f32(v) for v in s.vel_ned_m_s),
-        (q0 / n, q1 / n, q2 / n, q3 / n),
+        unit_quaternion(*(f32(v) for v in s.q_body_to_ned)),
         tuple(f32(v) for v in s.omega_body_rad_s),
     )
 

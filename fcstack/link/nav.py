@@ -29,6 +29,18 @@ _AOS_ID = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
 _isfinite = math.isfinite
 
 
+def unit_quaternion(q0: float, q1: float, q2: float, q3: float) -> tuple[float, float, float, float] | None:
+    """The received quaternion divided by its norm, or None if the norm is off by more than QUAT_NORM_TOL.
+
+    float32 on the wire: the norm is almost never exactly 1, so it always divides. The in-process
+    simulation uses this same function, which is what keeps it bit-exact with a flight over MAVLink.
+    """
+    norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    if not abs(norm - 1.0) <= QUAT_NORM_TOL:
+        return None
+    return (q0 / norm, q1 / norm, q2 / norm, q3 / norm)
+
+
 @dataclass(frozen=True, slots=True)
 class Repeat:
     """The sample stamped ``time_boot_ms`` arrived again after it had already been completed."""
@@ -91,13 +103,11 @@ class NavAssembler:
                     and _isfinite(p) and _isfinite(q) and _isfinite(r)):
                 self.counters.non_finite += 1
                 return None
-            norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-            if abs(norm - 1.0) > QUAT_NORM_TOL:
+            unit = unit_quaternion(q0, q1, q2, q3)
+            if unit is None:
                 self.counters.bad_quaternion_norm += 1
                 return None
-            # float32 on the wire: the norm is almost never exactly 1, so always divide.
-            q0, q1, q2, q3 = q0 / norm, q1 / norm, q2 / norm, q3 / norm
-            return self._half(True, msg.time_boot_ms, (q0, q1, q2, q3), (p, q, r))
+            return self._half(True, msg.time_boot_ms, unit, (p, q, r))
         if msg_id == _POS_ID:
             x, y, z, vx, vy, vz = msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz
             if not (_isfinite(x) and _isfinite(y) and _isfinite(z)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import shlex
 import sys
-import time
 import tomllib
 
 from fcstack import __version__
@@ -79,7 +78,3 @@ class Recorder:
 
     def link(self, now_s: float, counters: dict) -> None:
         self.w.write("/link", self._t(now_s), counters)
-
-
-def wall_ns() -> int:
-    return time.monotonic_ns()
