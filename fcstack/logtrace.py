@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
+from fcstack.core.quat import attitude_error_xi
 from fcstack.logs import read_log
-from fcstack.quat import attitude_error_xi
-from fcstack.sim import Trace
+from fcstack.sim.trace import Trace
 
 
 def trace_from_log(path) -> tuple[Trace, tuple | None, dict]:

@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fcstack.sim import Trace
+from fcstack.core.errors import InputError
+from fcstack.sim.trace import Trace
 
 
-class PlotError(Exception):
+class PlotError(InputError):
     """A figure cannot be drawn or written; the message is one line, fit to show a user."""
 
 
@@ -604,3 +605,12 @@ def summary_png(trace: Trace, outdir, title: str, metrics: dict, measured_rpm=No
     ax.text(0.0, 1.0, text, va="top", ha="left", family="monospace", fontsize=9, transform=ax.transAxes,
             bbox={"boxstyle": "round", "facecolor": "0.96", "edgecolor": "0.6"})
     return cv.save(fig, "summary")
+
+
+def plot_case(case: str, runs: dict, outdir) -> list[Path]:
+    """The paper's figures of case "A", "B" or "C" from its runs (``fcstack.sim.cases.run_case``)."""
+    if case == "A":
+        return plot_case_a(runs["quaternion"].trace, runs["euler"].trace, outdir)
+    if case == "B":
+        return plot_case_b(runs["B"].trace, outdir)
+    return plot_case_c(runs["improved"].trace, runs["traditional"].trace, outdir)

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 
+from fcstack.config import load_gains, load_vehicle
 from fcstack.control.tlc import TlcController
+from fcstack.core.types import NavSample, Reference
 from fcstack.logs import LogError, read_log
-from fcstack.params import load_gains, load_vehicle
-from fcstack.types import NavSample, Reference
+from fcstack.runtime.record import Recorder, open_log
 
 
 def _tuple(v):
@@ -57,8 +58,6 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
         raise LogError(f"{path}: the log holds no navigation samples (/nav)")
     writer = None
     if out_path is not None:
-        from fcstack.runtime.record import Recorder, open_log
-
         writer = open_log(out_path, "replay", {**log.metadata["run"], "replayed_from": str(path),
                                                "structure": ctrl.structure},
                           {"vehicle.toml": log.attachments["vehicle.toml"],
@@ -81,7 +80,7 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
             cmd = ctrl.step(nav, ref, t)
             n += 1
             if writer is not None:
-                rec.tap("step", t, (nav, ref, t, cmd))
+                rec.step(t, nav, ref, t, cmd)
             logged = cmds.get(stamp)
             if logged is None:
                 continue

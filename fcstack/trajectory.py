@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from fcstack.params import Trajectory
-from fcstack.types import Reference
+from fcstack.core.params import Trajectory
+from fcstack.core.types import Reference
 
 
 def smoothstep(u: float) -> float:

@@ -1,15 +1,25 @@
-"""The wire contract (PROTOCOL.md) as data both ends read: identities, messages, rates, rules, budget.
+"""The serial link's budget under the wire contract: bytes per second each way against the line.
 
-Values are plain numbers rather than pymavlink imports so that the firmware build, the SITL and the stack
-can read them without loading a dialect; the tests hold every number against pymavlink itself.
+The contract's numbers themselves live in ``fcstack.core.wire``.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import IntEnum, StrEnum
+
+from fcstack.core.wire import (
+    BUDGET_LIMIT,
+    DEFAULT_CONTROL_RATE_HZ,
+    DEFAULT_RPM_RATE_HZ,
+    FRAME_BYTES_MAX,
+    HEARTBEAT_RATE_HZ,
+    MAVLINK2_SIGNATURE_BYTES,
+    MOTOR_COUNT,
+    RAW_RPM_INDEX0_FRAME_BYTES_MAX,
+    SERIAL_BAUD,
+    UART_BITS_PER_BYTE,
+    MsgId,
+)
 
 
 class ContractError(ValueError):
@@ -18,104 +28,6 @@ class ContractError(ValueError):
 
 class BudgetError(ContractError):
     """A direction of the serial link would need more than its allowed share of the line."""
-
-
-@dataclass(frozen=True, slots=True)
-class Party:
-    """A MAVLink identity on the link and what its HEARTBEAT says about it."""
-
-    sysid: int
-    compid: int
-    mav_type: int
-    autopilot: int
-
-
-# MAV_TYPE_QUADROTOR / MAV_AUTOPILOT_GENERIC, compid MAV_COMP_ID_AUTOPILOT1.
-BOARD = Party(sysid=1, compid=1, mav_type=2, autopilot=0)
-# MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID, compid MAV_COMP_ID_ONBOARD_COMPUTER.
-COMPANION = Party(sysid=1, compid=191, mav_type=18, autopilot=8)
-
-
-class MsgId(IntEnum):
-    """Message ids of the common dialect that the contract uses."""
-
-    HEARTBEAT = 0
-    ATTITUDE_QUATERNION = 31
-    LOCAL_POSITION_NED = 32
-    COMMAND_LONG = 76
-    COMMAND_ACK = 77
-    STATUSTEXT = 253
-    RAW_RPM = 339
-    ACTUATOR_OUTPUT_STATUS = 375
-
-
-DEFAULT_CONTROL_RATE_HZ = 250
-DEFAULT_RPM_RATE_HZ = 50
-HEARTBEAT_RATE_HZ = 1
-MOTOR_COUNT = 4
-
-# Arming and motor commands.
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-ARM_PARAM1 = 1.0
-DISARM_PARAM1 = 0.0
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-ACTIVE_MASK = 0b1111
-DEFAULT_OMEGA_MAX_RAD_S = 1000.0
-
-# Watchdogs, all in wall-clock time.
-COMMAND_WATCHDOG_MS = 200
-NAV_WATCHDOG_MS = 100
-LOCKSTEP_RESEND_MS = 100
-LOCKSTEP_NO_PROGRESS_MS = 2000
-
-SERIAL_BAUD = 921600
-UART_BITS_PER_BYTE = 10  # 8N1: start bit, 8 data bits, stop bit
-BUDGET_LIMIT = 0.8
-
-# MAVLink 2 framing: STX, len, incompat, compat, seq, sysid, compid, 3-byte msgid; CRC; signature.
-MAVLINK2_HEADER_BYTES = 10
-MAVLINK2_CRC_BYTES = 2
-MAVLINK2_SIGNATURE_BYTES = 13
-
-# Largest frame each message takes on the wire with the contract's content, after zero-truncation:
-# only the trailing zeros the contract itself forces are stripped (the unused extension
-# repr_offset_q of ATTITUDE_QUATERNION, actuator[4..31] of ACTUATOR_OUTPUT_STATUS); every last
-# field that carries a measurement or a command is taken as non-zero.
-FRAME_BYTES_MAX = {
-    MsgId.HEARTBEAT: 21,
-    MsgId.ATTITUDE_QUATERNION: 44,
-    MsgId.LOCAL_POSITION_NED: 40,
-    MsgId.ACTUATOR_OUTPUT_STATUS: 40,
-    MsgId.RAW_RPM: 17,
-}
-# RAW_RPM's last wire field is `index`, so motor index 0 always loses one byte.
-RAW_RPM_INDEX0_FRAME_BYTES_MAX = 16
-
-
-class Reject(StrEnum):
-    """Why a motor command is rejected whole; the names the board reference prints."""
-
-    MASK = "mask"
-    NONFINITE = "nonfinite"
-    NEGATIVE = "negative"
-    ABOVE_MAX = "above_max"
-
-
-def check_motor_command(active: int, omega_rad_s: Sequence[float], omega_max_rad_s: float) -> Reject | None:
-    """The contract's acceptance rule for ACTUATOR_OUTPUT_STATUS; None when the command is valid.
-
-    Values are compared as given: pass the float32 values read off the wire to judge what a board sees.
-    """
-    if active != ACTIVE_MASK:
-        return Reject.MASK
-    for omega in omega_rad_s[:MOTOR_COUNT]:
-        if not math.isfinite(omega):
-            return Reject.NONFINITE
-        if omega < 0.0:
-            return Reject.NEGATIVE
-        if omega > omega_max_rad_s:
-            return Reject.ABOVE_MAX
-    return None
 
 
 def control_period_ms(control_rate_hz: float) -> int:

@@ -17,7 +17,12 @@ from pathlib import Path
 
 import pymavlink
 
-from firmware_bridge.contract import COMMAND_WATCHDOG_MS, DEFAULT_OMEGA_MAX_RAD_S
+from fcstack.core.wire import COMMAND_WATCHDOG_MS, DEFAULT_OMEGA_MAX_RAD_S
+from fcstack.link.command import CommandRejection
+
+# The C reference's names for the contract's rejections.
+C_REASONS = {"mask": CommandRejection.BAD_ACTIVE_MASK, "nonfinite": CommandRejection.NON_FINITE,
+             "negative": CommandRejection.NEGATIVE, "above_max": CommandRejection.ABOVE_MAX}
 
 SOURCES = ("board_rx.c", "harness.c")
 HEADERS = ("board_rx.h",)

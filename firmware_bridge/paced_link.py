@@ -21,9 +21,9 @@ import select
 import time
 from collections import deque
 
+from fcstack.core.stats import percentile
 from firmware_bridge.contract import UART_BITS_PER_BYTE
 from firmware_bridge.line import SerialLine
-from fcstack.runtime.loop import percentile
 
 _INF = math.inf
 

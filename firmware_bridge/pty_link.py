@@ -18,8 +18,8 @@ import select
 import time
 import tty
 
-from fcstack.link.errors import LinkClosed, LinkError
-from fcstack.link.transport import Transport
+from fcstack.transport import Transport
+from fcstack.transport.errors import LinkClosed, LinkError
 
 _RECV_SIZE = 65536
 

@@ -15,25 +15,53 @@ watchdog rule without being told.
 from __future__ import annotations
 
 import copy
+import enum
 import math
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
-from fcstack.link.nav import CommandRejection, validate_motor_command
-from fcstack.params import Scenario, Vehicle
-from fcstack.trajectory import make_reference
-from fcstack.types import MotorCommand, NavSample
+from fcstack.core.params import Scenario, Vehicle
+from fcstack.core.taps import NO_TAP, BoardTap
+from fcstack.core.types import MotorCommand, NavSample
+from fcstack.core.wire import (
+    BOARD,
+    BOARD_AUTOPILOT,
+    BOARD_MAV_TYPE,
+    COMMAND_WATCHDOG_MS,
+    COMMAND_WATCHDOG_S,
+    COMPANION,
+    CUSTOM_MODE_LOCKSTEP,
+    DEFAULT_RPM_RATE_HZ,
+    HEARTBEAT_PERIOD_S,
+    LOCKSTEP_NO_PROGRESS_S,
+    LOCKSTEP_RESEND_S,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+)
+from fcstack.link.codec import MavlinkCodec
+from fcstack.link.command import CommandRejection, validate_motor_command
 from sitl.world import World
 
-CMD_WATCHDOG_S = 0.2
-LOCKSTEP_RESEND_S = 0.1
-LOCKSTEP_NO_PROGRESS_S = 2.0
-HEARTBEAT_PERIOD_S = 1.0
-RPM_HZ = 50
-CUSTOM_MODE_LOCKSTEP = 1
 _RAD_S_TO_RPM = 30.0 / math.pi
+
+
+class BoardState(enum.Enum):
+    DISARMED = "disarmed"  # streaming the frozen initial state, motor commands ignored
+    ARMED = "armed"  # physics running, motor commands applied
+    FINISHED = "finished"  # the run is over (disarmed, duration reached, watchdog, failure)
+
+
+class BoardEvent(enum.Enum):
+    ARM = "arm"  # an accepted arm command
+    FINISH = "finish"  # disarm, duration reached, watchdog, failure
+
+
+# The board's one table of transitions; anything not listed is a bug.
+TRANSITIONS: dict[tuple[BoardState, BoardEvent], BoardState] = {
+    (BoardState.DISARMED, BoardEvent.ARM): BoardState.ARMED,
+    (BoardState.DISARMED, BoardEvent.FINISH): BoardState.FINISHED,
+    (BoardState.ARMED, BoardEvent.FINISH): BoardState.FINISHED,
+}
 
 
 @dataclass
@@ -57,7 +85,7 @@ class BoardCore:
         now_s: float,
         duration_s: float | None = None,
         codec: MavlinkCodec | None = None,
-        tap=None,
+        tap: BoardTap = NO_TAP,
     ):
         self.vehicle, self.scenario, self.lockstep = vehicle, scenario, lockstep
         self.codec = codec or MavlinkCodec(*BOARD, peer=COMPANION)
@@ -65,25 +93,22 @@ class BoardCore:
         # The frozen pre-arm state, read from a copy: reading the sensor steps its noise, and the number
         # of pre-arm samples depends on wall time, which would make seeded lockstep runs differ.
         self.prearm_sample = NavSample(0, *copy.deepcopy(self.world.sensor).measure())
-        self.reference = make_reference(scenario.trajectory) if scenario.mode == "position" else None
         self.duration_s = duration_s if duration_s is not None else scenario.duration_s
         self.period_s = 1.0 / scenario.control_hz
         self.period_ms = 1000 // scenario.control_hz
-        self.rpm_every = max(1, scenario.control_hz // RPM_HZ)
+        self.rpm_every = max(1, scenario.control_hz // DEFAULT_RPM_RATE_HZ)
         self.omega_max = vehicle.omega_max_rad_s
-        self.tap = tap  # optional recorder: tap(kind, now_s, payload)
+        self.tap = tap
         self.boot_s = now_s
         self.outbox: list[bytes] = []
         self.stats = BoardStats()
-        self.armed = False
+        self.state = BoardState.DISARMED
         self.companion_seen = False
-        self.done = False
         self.failed = False
         self.reason = ""
         # Until the first command arrives the rotors hold the initial state's speeds (trim for airborne
         # starts), so a late first command does not drop the vehicle.
-        x0 = self.world.state
-        self.cmd: tuple = (x0[13], x0[14], x0[15], x0[16])
+        self.cmd: tuple = self.world.rotor_rad_s
         self.next_tick_s = now_s
         self.next_hb_s = now_s
         self.last_cmd_s = now_s
@@ -92,23 +117,33 @@ class BoardCore:
         self.pending_sample = None  # the NavSample in ``pending``: the sensor is read once per tick
         self.pending_ms = -1
         self.sent_pending_s = now_s
-        self.track: list = []  # (t, pos_err, vel_err, xi) of the true state, per period
-        self.cmd_log: list = []
+
+    answered = False  # the loop's latency probe: the board answers no sample
+
+    @property
+    def armed(self) -> bool:
+        return self.state is BoardState.ARMED
+
+    @property
+    def done(self) -> bool:
+        return self.state is BoardState.FINISHED
+
+    def _go(self, event: BoardEvent) -> None:
+        self.state = TRANSITIONS[(self.state, event)]
 
     # --- helpers ------------------------------------------------------------------------------------
 
     def _event(self, now_s: float, kind: str, text: str) -> None:
         self.stats.events.append({"t_wall_s": round(now_s - self.boot_s, 6), "t_sim_s": self.world.t_s,
                                   "kind": kind, "text": text})
-        if self.tap:
-            self.tap("event", now_s, {"kind": kind, "text": text})
+        self.tap.event(now_s, kind, text)
 
     def _send(self, data: bytes) -> None:
         self.outbox.append(data)
 
     def _heartbeat(self) -> bytes:
         base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
-        return self.codec.heartbeat(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base,
+        return self.codec.heartbeat(BOARD_MAV_TYPE, BOARD_AUTOPILOT, base,
                                     CUSTOM_MODE_LOCKSTEP if self.lockstep else 0,
                                     mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
 
@@ -126,27 +161,20 @@ class BoardCore:
         self._send(self.pending)
         self.stats.samples_sent += 1
         if self.world.tick % self.rpm_every == 0:
-            x = self.world.state
-            for i in range(4):
-                self._send(self.codec.raw_rpm(i, x[13 + i] * _RAD_S_TO_RPM))
+            for i, omega in enumerate(self.world.rotor_rad_s):
+                self._send(self.codec.raw_rpm(i, omega * _RAD_S_TO_RPM))
 
     def _record_truth(self, now_s: float) -> None:
-        x = self.world.state
-        if self.tap:
-            self.tap("truth", now_s, (self.world.time_boot_ms, self.world.t_s, x))
-        if self.reference is None:
-            return
-        ref = self.reference(self.world.t_s)
-        pe = math.dist((x[0], x[1], x[2]), ref.pos_ned_m)
-        ve = math.dist((x[3], x[4], x[5]), ref.vel_ned_m_s)
-        self.track.append((self.world.t_s, pe, ve))
+        w = self.world
+        self.tap.truth(now_s, w.time_boot_ms, w.t_s, w.state)
 
     def finish(self, now_s: float, failed: bool, reason: str) -> None:
         if self.done:
             return
-        self.done, self.failed, self.reason = True, failed, reason
-        if self.armed:
-            self.armed = False
+        was_armed = self.armed
+        self._go(BoardEvent.FINISH)
+        self.failed, self.reason = failed, reason
+        if was_armed:
             self._send(self._heartbeat())
         self._event(now_s, "error" if failed else "info", reason)
 
@@ -169,13 +197,13 @@ class BoardCore:
                 self._send(self._heartbeat())
 
     def _on_command_long(self, msg, now_s: float) -> None:
-        if msg.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        if msg.command != MAV_CMD_COMPONENT_ARM_DISARM:
             self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, *COMPANION))
             return
         arm = msg.param1 >= 0.5
         self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_ACCEPTED, *COMPANION))
-        if arm and not self.armed and not self.done:
-            self.armed = True
+        if arm and self.state is BoardState.DISARMED:
+            self._go(BoardEvent.ARM)
             # Sim time 0 gets the next stamp after every pre-arm sample already sent.
             self.world.boot_ms = max(self._stamp_now(now_s), self.pending_ms + self.period_ms)
             self._send(self._heartbeat())
@@ -215,7 +243,7 @@ class BoardCore:
         self.cmd = cmd.omega_rad_s
         self.last_cmd_s = now_s
         self.stats.commands_applied += 1
-        self.cmd_log.append(cmd.omega_rad_s)
+        self.tap.applied(now_s, cmd.time_boot_ms, cmd.omega_rad_s)
 
     def _advance(self, now_s: float) -> None:
         self.world.advance(self.cmd)
@@ -259,9 +287,9 @@ class BoardCore:
                 self.stats.resends += 1
             return min(self.next_hb_s, self.sent_pending_s + LOCKSTEP_RESEND_S,
                        self.last_progress_s + LOCKSTEP_NO_PROGRESS_S)
-        if now_s - self.last_cmd_s >= CMD_WATCHDOG_S:
+        if now_s - self.last_cmd_s >= COMMAND_WATCHDOG_S:
             self.cmd = (0.0, 0.0, 0.0, 0.0)
-            self._send(self.codec.statustext("command watchdog: no motor command for 200 ms, motors stopped",
+            self._send(self.codec.statustext(f"command watchdog: no motor command for {COMMAND_WATCHDOG_MS} ms, motors stopped",
                                              mavlink.MAV_SEVERITY_CRITICAL))
             self._event(now_s, "watchdog", f"command watchdog after {now_s - self.last_cmd_s:.3f} s: motors 0, disarmed")
             self.finish(now_s, True, "command watchdog: motors stopped and disarmed")
@@ -279,7 +307,7 @@ class BoardCore:
                 self.finish(now_s, False, f"duration {self.duration_s:g} s reached")
                 return now_s
             self._send_sample(now_s)
-        return min(self.next_hb_s, self.next_tick_s, self.last_cmd_s + CMD_WATCHDOG_S)
+        return min(self.next_hb_s, self.next_tick_s, self.last_cmd_s + COMMAND_WATCHDOG_S)
 
     # --- results ------------------------------------------------------------------------------------
 
@@ -301,11 +329,4 @@ class BoardCore:
             "link": self.codec.counters.as_dict(),
             "events": s.events,
         }
-        if self.track:
-            n = len(self.track)
-            out["truth"] = {
-                "pos_err_rms_m": math.sqrt(sum(p * p for _, p, _ in self.track) / n),
-                "pos_err_max_m": max(p for _, p, _ in self.track),
-                "vel_err_rms_m_s": math.sqrt(sum(v * v for _, _, v in self.track) / n),
-            }
         return out

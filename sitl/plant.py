@@ -1,8 +1,9 @@
 """The quadrotor plant of eqs. 4-13 with second-order motors: ``step(state, command, dt) -> state``.
 
-State (21 floats, the layout of the shared test vectors): 0-2 position NED (m), 3-5 velocity NED (m/s),
-6-9 quaternion body to NED (a, b, c, d), 10-12 body rates p, q, r (rad/s), 13-16 rotor speeds Omega_1..4
-(rad/s), 17-20 their rates (rad/s^2). Pure: no I/O, no clock, never imports the controller.
+``step`` takes and returns a ``PlantState``. Inside the integrator (``derivative``, ``step_array``) the
+state is the flat 21-float list of the shared test vectors: 0-2 position NED (m), 3-5 velocity NED
+(m/s), 6-9 quaternion body to NED (a, b, c, d), 10-12 body rates p, q, r (rad/s), 13-16 rotor speeds
+Omega_1..4 (rad/s), 17-20 their rates (rad/s^2). Pure: no I/O, no clock, never imports the controller.
 
 Gyroscopic sign: M = M_a + M_G + M_ext with M_G of eq. 11, the physical sign for the spin directions
 implied by eq. 10's yaw row (eq. 12 prints M_a - M_G). See fcstack.control.motors.
@@ -12,7 +13,8 @@ from __future__ import annotations
 
 import math
 
-from fcstack.params import Vehicle
+from fcstack.core.params import Vehicle
+from fcstack.core.types import PlantState
 
 STATE_SIZE = 21
 
@@ -22,7 +24,7 @@ class Plant:
         v = vehicle
         self.v = v
         self.m, self.g, self.cdv = v.mass_kg, v.gravity_m_s2, v.cdv
-        self.k = math.sqrt(2.0) / 4.0 * v.diagonal_m * v.kt
+        self.k = v.moment_coeff_n_m_s2
         self.kt, self.kd, self.jr = v.kt, v.kd, v.rotor_inertia_kg_m2
         self.omega_max = v.omega_max_rad_s
         self.wn2 = v.motor_wn_rad_s ** 2
@@ -73,8 +75,12 @@ class Plant:
             wn2 * (cmd[3] - x[16]) - tzw * x[20],
         ]
 
-    def step(self, x, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
+    def step(self, state: PlantState, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> PlantState:
         """One RK4 step with the command and disturbances held; quaternion renormalized, rotors limited."""
+        return PlantState.from_array(self.step_array(state.to_array(), cmd, dt, f_ext, m_ext))
+
+    def step_array(self, x, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
+        """``step`` on the flat layout, for the integrator's own loop."""
         f = self.derivative
         k1 = f(x, cmd, f_ext, m_ext)
         h = 0.5 * dt

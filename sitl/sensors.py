@@ -11,8 +11,9 @@ import math
 import random
 from collections import deque
 
-from fcstack.params import Noise, Scenario
-from fcstack.quat import qmul, qnormalize
+from fcstack.core.params import Noise, Scenario
+from fcstack.core.quat import qmul, qnormalize
+from fcstack.core.types import PlantState
 
 
 class _Delay:
@@ -43,12 +44,12 @@ class _GaussMarkov:
 class NavSensor:
     """True state -> what the navigation unit reports, one call per control period."""
 
-    def __init__(self, scenario: Scenario, x0):
+    def __init__(self, scenario: Scenario, x0: PlantState):
         hz = scenario.control_hz
-        self.d_pos = _Delay(round(scenario.delay_position_s * hz), tuple(x0[0:3]))
-        self.d_vel = _Delay(round(scenario.delay_velocity_s * hz), tuple(x0[3:6]))
-        self.d_att = _Delay(round(scenario.delay_attitude_s * hz), tuple(x0[6:10]))
-        self.d_rate = _Delay(round(scenario.delay_rate_s * hz), tuple(x0[10:13]))
+        self.d_pos = _Delay(round(scenario.delay_position_s * hz), x0.pos_ned_m)
+        self.d_vel = _Delay(round(scenario.delay_velocity_s * hz), x0.vel_ned_m_s)
+        self.d_att = _Delay(round(scenario.delay_attitude_s * hz), x0.q_body_to_ned)
+        self.d_rate = _Delay(round(scenario.delay_rate_s * hz), x0.omega_body_rad_s)
         n: Noise = scenario.noise
         self.noise = None
         if n.enabled:
@@ -63,12 +64,12 @@ class NavSensor:
                 [gm(rng, n.rate_rad_s, n.rate_tau_s, dt) for _ in range(3)],
             )
 
-    def record(self, x) -> None:
+    def record(self, x: PlantState) -> None:
         """Feed the true state at the current control tick."""
-        self.d_pos.push((x[0], x[1], x[2]))
-        self.d_vel.push((x[3], x[4], x[5]))
-        self.d_att.push((x[6], x[7], x[8], x[9]))
-        self.d_rate.push((x[10], x[11], x[12]))
+        self.d_pos.push(x.pos_ned_m)
+        self.d_vel.push(x.vel_ned_m_s)
+        self.d_att.push(x.q_body_to_ned)
+        self.d_rate.push(x.omega_body_rad_s)
 
     def measure(self):
         """(pos, vel, q, omega) as reported now."""

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import math
 
-from fcstack.params import Scenario, Vehicle
-from fcstack.quat import quat_from_euler
-from fcstack.types import NavSample
+from fcstack.core.params import Scenario, Vehicle
+from fcstack.core.quat import quat_from_euler
+from fcstack.core.types import NavSample, PlantState
 from sitl.plant import Plant
 from sitl.sensors import NavSensor
 
 
-def initial_state(vehicle: Vehicle, scenario: Scenario) -> list[float]:
+def initial_state(vehicle: Vehicle, scenario: Scenario) -> PlantState:
     q = quat_from_euler(*scenario.init_euler_rad)
     if scenario.init_motors == "hover":
         om = vehicle.hover_omega_rad_s
@@ -23,15 +23,15 @@ def initial_state(vehicle: Vehicle, scenario: Scenario) -> list[float]:
         om = math.sqrt(scenario.trajectory.params["thrust_n"] / (4.0 * vehicle.kt))
     else:
         om = 0.0
-    return [*scenario.init_pos_ned_m, *scenario.init_vel_ned_m_s, *q, *scenario.init_omega_body_rad_s,
-            om, om, om, om, 0.0, 0.0, 0.0, 0.0]
+    return PlantState(scenario.init_pos_ned_m, scenario.init_vel_ned_m_s, q, scenario.init_omega_body_rad_s,
+                      (om, om, om, om), (0.0, 0.0, 0.0, 0.0))
 
 
 class World:
     def __init__(self, vehicle: Vehicle, scenario: Scenario, boot_ms: int = 0):
         self.plant = Plant(vehicle)
         self.scenario = scenario
-        self.state = initial_state(vehicle, scenario)
+        self._x = initial_state(vehicle, scenario).to_array()  # the integrator's flat layout
         self.sensor = NavSensor(scenario, self.state)
         self.period_ms = 1000 // scenario.control_hz
         self.substeps = scenario.substeps
@@ -40,6 +40,16 @@ class World:
         self.tick = 0
         self.pulses = [(p.kind == "force_earth", p.value, p.start_s, p.start_s + p.duration_s)
                        for p in scenario.pulses]
+
+    @property
+    def state(self) -> PlantState:
+        """The true state now."""
+        return PlantState.from_array(self._x)
+
+    @property
+    def rotor_rad_s(self) -> tuple[float, float, float, float]:
+        x = self._x
+        return (x[13], x[14], x[15], x[16])
 
     @property
     def t_s(self) -> float:
@@ -60,18 +70,18 @@ class World:
         return f, m
 
     def advance(self, omega_cmd_rad_s) -> None:
-        x, plant, dt = self.state, self.plant, self.dt_phys
+        x, plant, dt = self._x, self.plant, self.dt_phys
         t0 = self.t_s
         for k in range(self.substeps):
             f, m = self._external(t0 + k * dt) if self.pulses else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-            x = plant.step(x, omega_cmd_rad_s, dt, f, m)
-        self.state = x
+            x = plant.step_array(x, omega_cmd_rad_s, dt, f, m)
+        self._x = x
         self.tick += 1
-        self.sensor.record(x)
+        self.sensor.record(self.state)
 
     def sample(self) -> NavSample:
         pos, vel, q, w = self.sensor.measure()
         return NavSample(self.time_boot_ms, pos, vel, q, w)
 
     def finite(self) -> bool:
-        return all(math.isfinite(v) for v in self.state)
+        return all(math.isfinite(v) for v in self._x)

@@ -13,10 +13,12 @@ import numpy as np
 import pytest
 
 from fcstack import plots
-from fcstack.params import load_gains, load_scenario, load_vehicle
-from fcstack.quat import euler_from_quat, quat_from_euler
-from fcstack.sim import Trace, case_b_metrics, run_scenario
-from fcstack.types import MotorCommand
+from fcstack.config import load_gains, load_scenario, load_vehicle
+from fcstack.core.quat import euler_from_quat, quat_from_euler
+from fcstack.core.types import MotorCommand
+from fcstack.sim.metrics import case_b_metrics
+from fcstack.sim.run import run_scenario
+from fcstack.sim.trace import Trace
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -2,11 +2,11 @@
 
 import pytest
 
-from fcstack.cases import run_case
+from fcstack.app.caselog import CaseLogs
+from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.logs import LogError
-from fcstack.params import load_gains, load_scenario, load_vehicle
 from fcstack.replay import replay
-from fcstack.runtime.caselog import CaseLogs
+from fcstack.sim.cases import run_case
 
 
 @pytest.fixture(scope="module")
@@ -15,7 +15,7 @@ def case_b_log(tmp_path_factory):
     sc = load_scenario("case-b")
     path = tmp_path_factory.mktemp("logs") / "b.mcap"
     logs = CaseLogs(str(path), "B", vehicle, gains, sc.source_text, sc.control_hz, sc.mode, sc.trajectory)
-    from fcstack.sim import run_scenario
+    from fcstack.sim.run import run_scenario
 
     rec = logs.recorder("B", "quaternion", "improved")
     result = run_scenario(vehicle, gains, sc, duration_s=25.0, recorder=rec)  # through the first pulse

@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fcstack.params import Trajectory, load_scenario, load_trajectory
+from fcstack.config import load_scenario, load_trajectory
+from fcstack.core.params import Trajectory
 from fcstack.trajectory import hover, make_reference, pitch_sine, smoothstep, smoothstep_integral, spiral
 
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from fcstack.control.diff import Differentiator
-from fcstack.params import LoopGains, Vehicle
-from fcstack.quat import rates_from_quat_derivative
-from fcstack.types import Quat, Vec3
+from fcstack.core.params import LoopGains, Vehicle
+from fcstack.core.quat import rates_from_quat_derivative
+from fcstack.core.types import Quat, Vec3
 
 
 class AttitudeOuter:

@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 
 from fcstack.control.diff import Differentiator
-from fcstack.params import LoopGains
-from fcstack.quat import euler_from_quat
-from fcstack.types import Quat, Vec3
+from fcstack.core.params import LoopGains
+from fcstack.core.quat import euler_from_quat
+from fcstack.core.types import Quat, Vec3
 
 
 def _wrap(a: float) -> float:

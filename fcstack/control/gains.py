@@ -6,7 +6,7 @@ allocated); the full matrices here are what the tests and the logs compare again
 
 from __future__ import annotations
 
-from fcstack.types import Quat, Vec3
+from fcstack.core.types import Quat, Vec3
 
 
 def pd_eigen(wn_rad_s: float, zeta: float, wn_dot: float = 0.0) -> tuple[float, float]:

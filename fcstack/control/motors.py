@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import math
 
-from fcstack.params import Vehicle
-from fcstack.types import Vec3
+from fcstack.core.params import Vehicle
+from fcstack.core.types import Vec3
 
 # Column signs of L (eq. 10) for motors 1..4: roll, pitch, yaw rows.
 _SX = (-1.0, -1.0, 1.0, 1.0)
@@ -27,13 +27,13 @@ _GYRO = (-1.0, 1.0, -1.0, 1.0)  # (-1)^i for i = 1..4
 
 def allocation_matrix(v: Vehicle) -> list[list[float]]:
     """L of eq. 10: (M_a, T) = L Omega^2."""
-    k = math.sqrt(2.0) / 4.0 * v.diagonal_m * v.kt
+    k = v.moment_coeff_n_m_s2
     return [[k * s for s in _SX], [k * s for s in _SY], [v.kd * s for s in _SZ], [v.kt] * 4]
 
 
 def allocation_inverse(v: Vehicle) -> list[list[float]]:
     """L^-1: the rows of L are orthogonal sign patterns, so L^-1 = L^T scaled row by row."""
-    k = math.sqrt(2.0) / 4.0 * v.diagonal_m * v.kt
+    k = v.moment_coeff_n_m_s2
     return [[_SX[i] / (4 * k), _SY[i] / (4 * k), _SZ[i] / (4 * v.kd), 1.0 / (4 * v.kt)] for i in range(4)]
 
 
@@ -46,7 +46,7 @@ def gyroscopic_moment(jr: float, omega_body: Vec3, rotor_rad_s) -> Vec3:
 def rotor_wrench(v: Vehicle, rotor_rad_s) -> tuple[Vec3, float]:
     """(M_a, T) of eq. 10 from actual rotor speeds."""
     w = [x * x for x in rotor_rad_s]
-    k = math.sqrt(2.0) / 4.0 * v.diagonal_m * v.kt
+    k = v.moment_coeff_n_m_s2
     mx = k * (-w[0] - w[1] + w[2] + w[3])
     my = k * (w[0] - w[1] - w[2] + w[3])
     mz = v.kd * (-w[0] + w[1] - w[2] + w[3])
@@ -68,7 +68,7 @@ class MotorAllocation:
     """(M_com, T_com) -> Omega_1..4 in rad/s, with the priorities above; counts saturated calls."""
 
     def __init__(self, vehicle: Vehicle):
-        k = math.sqrt(2.0) / 4.0 * vehicle.diagonal_m * vehicle.kt
+        k = vehicle.moment_coeff_n_m_s2
         self.inv_k4, self.inv_kd4, self.inv_kt4 = 1.0 / (4 * k), 1.0 / (4 * vehicle.kd), 1.0 / (4 * vehicle.kt)
         self.jr = vehicle.rotor_inertia_kg_m2
         self.omega_max = vehicle.omega_max_rad_s

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 from fcstack.control.diff import Differentiator
-from fcstack.params import LoopGains, Vehicle
-from fcstack.quat import quat_from_matrix, same_hemisphere
-from fcstack.types import Quat, Vec3
+from fcstack.core.params import LoopGains, Vehicle
+from fcstack.core.quat import quat_from_matrix, same_hemisphere
+from fcstack.core.types import Quat, Vec3
 
 
 class PositionOuter:

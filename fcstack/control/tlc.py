@@ -13,10 +13,9 @@ from fcstack.control.attitude import AttitudeInner, AttitudeOuter
 from fcstack.control.euler import EulerAttitudeOuter
 from fcstack.control.motors import MotorAllocation
 from fcstack.control.position import PositionAllocation, PositionInner, PositionOuter
-from fcstack.params import Gains, Vehicle
-from fcstack.quat import euler_from_quat, quat_from_euler, same_hemisphere
-from fcstack.types import NavSample, Quat, Reference
-
+from fcstack.core.params import Gains, Vehicle
+from fcstack.core.quat import euler_from_quat, quat_from_euler, same_hemisphere
+from fcstack.core.types import NavSample, Quat, Reference
 
 MAX_GAP_PERIODS = 50  # beyond this (200 ms at 250 Hz) the navigation watchdog has long taken over
 
@@ -103,6 +102,10 @@ class TlcController:
         self.last_rad_s = cmd = (out[0], out[1], out[2], out[3])
         self.steps += 1
         return cmd
+
+    @property
+    def saturated_steps(self) -> int:
+        return self.motors.saturated_count
 
     def telemetry(self) -> dict:
         """The sub-loops' nominal, commanded, error and integrator values of the last step (for logs)."""

@@ -19,19 +19,16 @@ from dataclasses import dataclass, fields
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link.signing import SIGNATURE_BLOCK_LEN, MavlinkSigning, SignatureVerdict
+from fcstack.core.wire import ACTIVE_MASK, Peer
+from fcstack.core.wire import MAVLINK1_HEADER_BYTES as _V1_HEADER_LEN
+from fcstack.core.wire import MAVLINK1_STX as _V1
+from fcstack.core.wire import MAVLINK2_HEADER_BYTES as _V2_HEADER_LEN
+from fcstack.core.wire import MAVLINK2_SIGNATURE_BYTES as SIGNATURE_BLOCK_LEN
+from fcstack.core.wire import MAVLINK2_STX as _V2
+from fcstack.core.wire import MAVLINK_IFLAG_SIGNED as _IFLAG_SIGNED
+from fcstack.link.signing import MavlinkSigning, SignatureVerdict
 
-Peer = tuple[int, int]
-BOARD: Peer = (1, mavlink.MAV_COMP_ID_AUTOPILOT1)
-COMPANION: Peer = (1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
-
-_V2 = 0xFD
-_V1 = 0xFE
-_IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
-_V2_HEADER_LEN = 10
-_V1_HEADER_LEN = 6
 _CRC = struct.Struct("<H")
-_ACTIVE_4_MOTORS = 0b1111
 
 
 @dataclass(slots=True)
@@ -353,7 +350,7 @@ class MavlinkCodec:
     def actuator_output_status(self, time_boot_ms: int, omega4: tuple[float, float, float, float]) -> bytes:
         """Motor command answering the sample ``time_boot_ms``: Omega_1..4 in rad/s."""
         payload = _ACTUATOR_OUTPUT_STATUS.pack(
-            time_boot_ms * 1000, _ACTIVE_4_MOTORS, omega4[0], omega4[1], omega4[2], omega4[3]
+            time_boot_ms * 1000, ACTIVE_MASK, omega4[0], omega4[1], omega4[2], omega4[3]
         )
         return self._frame(_AOS_ID, _AOS_EXTRA, _strip(payload))
 

@@ -1,4 +1,4 @@
-"""Navigation samples from the wire, and the board-side check of a motor command.
+"""Navigation samples from the wire.
 
 ``NavAssembler`` pairs ATTITUDE_QUATERNION and LOCAL_POSITION_NED carrying the same ``time_boot_ms``
 into one ``NavSample``. Anything unusable is dropped and counted by reason, never raised:
@@ -12,20 +12,16 @@ the answer it already computed instead of stepping its controller again.
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, fields
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.types import MotorCommand, NavSample
-
-QUAT_NORM_TOL = 1e-3
-ACTIVE_4_MOTORS = 0b1111
+from fcstack.core.types import NavSample
+from fcstack.core.wire import QUAT_NORM_TOL
 
 _ATT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 _POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
-_AOS_ID = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
 _isfinite = math.isfinite
 
 
@@ -168,35 +164,3 @@ class NavAssembler:
             c.repeats += 1
             return Repeat(t_ms)
         return None
-
-
-class CommandRejection(enum.Enum):
-    """Why a motor command was refused whole (the board never clamps)."""
-
-    WRONG_MESSAGE = "wrong_message"
-    BAD_ACTIVE_MASK = "bad_active_mask"
-    BAD_TIME = "bad_time"  # time_usec is not a whole number of milliseconds, so answers no sample
-    NON_FINITE = "non_finite"
-    NEGATIVE = "negative"
-    ABOVE_MAX = "above_max"
-
-
-def validate_motor_command(
-    msg: mavlink.MAVLink_message, omega_max_rad_s: float
-) -> MotorCommand | CommandRejection:
-    """Board side of the contract: an ACTUATOR_OUTPUT_STATUS is accepted whole or rejected whole."""
-    if type(msg).id != _AOS_ID:
-        return CommandRejection.WRONG_MESSAGE
-    if msg.active != ACTIVE_4_MOTORS:
-        return CommandRejection.BAD_ACTIVE_MASK
-    time_usec = msg.time_usec
-    if time_usec % 1000:
-        return CommandRejection.BAD_TIME
-    w1, w2, w3, w4 = msg.actuator[0], msg.actuator[1], msg.actuator[2], msg.actuator[3]
-    if not (_isfinite(w1) and _isfinite(w2) and _isfinite(w3) and _isfinite(w4)):
-        return CommandRejection.NON_FINITE
-    if w1 < 0.0 or w2 < 0.0 or w3 < 0.0 or w4 < 0.0:
-        return CommandRejection.NEGATIVE
-    if w1 > omega_max_rad_s or w2 > omega_max_rad_s or w3 > omega_max_rad_s or w4 > omega_max_rad_s:
-        return CommandRejection.ABOVE_MAX
-    return MotorCommand(time_usec // 1000, (w1, w2, w3, w4))

@@ -13,14 +13,10 @@ from __future__ import annotations
 import enum
 import hashlib
 import hmac
-import os
-import time
 from collections.abc import Callable
 
-from fcstack.link.errors import LinkError
+from fcstack.core.wire import SIGNING_KEY_LEN as KEY_LEN
 
-KEY_LEN = 32
-SIGNATURE_BLOCK_LEN = 13
 _EPOCH_2015_UNIX_S = 1420070400
 _TICKS_PER_S = 100_000
 # A stream not seen before is accepted only if its timestamp is at most a minute behind ours (spec).
@@ -33,26 +29,6 @@ class SignatureVerdict(enum.Enum):
     REPLAYED = "replayed"
 
 
-def load_key(path: str | os.PathLike[str]) -> bytes:
-    """Read a signing key file: exactly 32 raw bytes, or 64 hex characters (surrounding whitespace allowed)."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read(4096)
-    except OSError as exc:
-        raise LinkError(f"signing key {os.fspath(path)}: {exc.strerror or exc}") from None
-    if len(data) == KEY_LEN:
-        return data
-    text = data.strip()
-    if len(text) == 2 * KEY_LEN:
-        try:
-            return bytes.fromhex(text.decode("ascii"))
-        except (UnicodeDecodeError, ValueError):
-            pass
-    raise LinkError(
-        f"signing key {os.fspath(path)}: expected 32 raw bytes or 64 hex characters, got {len(data)} bytes"
-    )
-
-
 def _unix_to_ticks(unix_s: float) -> int:
     return int((unix_s - _EPOCH_2015_UNIX_S) * _TICKS_PER_S)
 
@@ -60,16 +36,16 @@ def _unix_to_ticks(unix_s: float) -> int:
 class MavlinkSigning:
     """Signs outgoing frames and verifies incoming ones for one key and one outgoing ``link_id``.
 
-    ``clock_s`` returns Unix time in seconds (injectable for tests).
+    ``clock_s`` returns Unix time in seconds: the caller passes its wall clock (``time.time``) or a test clock.
     """
 
     __slots__ = ("link_id", "_clock_s", "_key_hash", "_tx_ticks", "_stream_ticks", "_link_id_byte")
 
-    def __init__(self, key: bytes, link_id: int = 0, clock_s: Callable[[], float] = time.time) -> None:
+    def __init__(self, key: bytes, clock_s: Callable[[], float], link_id: int = 0) -> None:
         if len(key) != KEY_LEN:
-            raise LinkError(f"signing key must be {KEY_LEN} bytes, got {len(key)}")
+            raise ValueError(f"signing key must be {KEY_LEN} bytes, got {len(key)}")
         if not 0 <= link_id <= 255:
-            raise LinkError(f"signing link_id must be 0..255, got {link_id}")
+            raise ValueError(f"signing link_id must be 0..255, got {link_id}")
         self.link_id = link_id
         self._link_id_byte = bytes((link_id,))
         self._clock_s = clock_s

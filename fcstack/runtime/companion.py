@@ -11,23 +11,66 @@ lockstep, which the board announces in its heartbeat) -> stop commanding, send d
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.core.controller import Controller
+from fcstack.core.taps import NO_TAP, FlightTap
+from fcstack.core.types import NavSample, Reference
+from fcstack.core.wire import (
+    BOARD,
+    COMPANION,
+    COMPANION_AUTOPILOT,
+    COMPANION_MAV_TYPE,
+    CUSTOM_MODE_LOCKSTEP,
+    HEARTBEAT_PERIOD_S,
+    LOCKSTEP_NO_PROGRESS_S,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    NAV_WATCHDOG_S,
+)
+from fcstack.link.codec import MavlinkCodec
 from fcstack.link.nav import NavAssembler, Repeat
-from fcstack.types import NavSample, Reference
 
-NAV_WATCHDOG_S = 0.1
-LOCKSTEP_NO_PROGRESS_S = 2.0
-HEARTBEAT_PERIOD_S = 1.0
 ARM_RETRY_S = 0.1  # well inside the board's 200 ms command watchdog, should an ACK be lost
 ARM_TIMEOUT_S = 5.0
 DISARM_WAIT_S = 1.0
-CUSTOM_MODE_LOCKSTEP = 1
+
+
+class FlightState(enum.Enum):
+    WAITING = "waiting"  # heartbeats out, until the board's heartbeat
+    ARMING = "arming"  # arm command repeated until the ACK (or an armed heartbeat)
+    FLYING = "flying"  # every complete sample answered with a motor command
+    DISARMING = "disarming"  # disarm sent, waiting for the board to confirm
+    DONE = "done"
+
+
+class FlightEvent(enum.Enum):
+    BOARD_SEEN = "board_seen"
+    ARMED = "armed"  # ACK accepted, or the board's heartbeat says armed
+    STOP = "stop"  # flight complete, navigation lost, refused, timed out, aborted: disarm
+    DISARMED = "disarmed"  # the board confirmed, or the wait for it ran out
+    BOARD_DISARMED = "board_disarmed"  # the board disarmed by itself during the flight
+    FAIL = "fail"  # nothing more can be sent
+
+
+S, E = FlightState, FlightEvent
+# The companion's one table of transitions; anything not listed is a bug.
+TRANSITIONS: dict[tuple[FlightState, FlightEvent], FlightState] = {
+    (S.WAITING, E.BOARD_SEEN): S.ARMING,
+    (S.WAITING, E.STOP): S.DONE,
+    (S.ARMING, E.ARMED): S.FLYING,
+    (S.ARMING, E.STOP): S.DISARMING,
+    (S.FLYING, E.STOP): S.DISARMING,
+    (S.FLYING, E.BOARD_DISARMED): S.DONE,
+    (S.DISARMING, E.DISARMED): S.DONE,
+    **{(state, E.FAIL): S.DONE for state in FlightState},
+}
+del S, E
 
 
 @dataclass
@@ -48,14 +91,14 @@ class FlightStats:
 class Companion:
     def __init__(
         self,
-        controller,
+        controller: Controller,
         reference: Callable[[float], Reference],
         duration_s: float,
         now_s: float,
         omega_max_rad_s: float,
         codec: MavlinkCodec | None = None,
         lockstep: bool | None = None,
-        tap=None,
+        tap: FlightTap = NO_TAP,
     ):
         self.controller, self.reference, self.duration_s = controller, reference, duration_s
         self.omega_max = omega_max_rad_s
@@ -63,12 +106,11 @@ class Companion:
         self.nav = NavAssembler()
         self.lockstep_forced = lockstep
         self.lockstep = bool(lockstep)
-        self.tap = tap  # optional recorder: tap(kind, now_s, payload)
+        self.tap = tap
         self.start_s = now_s
-        self.state = "waiting"
+        self.state = FlightState.WAITING
         self.outbox: list[bytes] = []
         self.stats = FlightStats()
-        self.done = False
         self.exit_code = 0
         self.reason = ""
         self.next_hb_s = now_s
@@ -81,39 +123,39 @@ class Companion:
         self.board_seen = False
         self.arm_start_s = now_s
         self.last_sample_s = now_s
-        self.period_ms = max(1, round(getattr(controller, "dt", 0.004) * 1000))
+        self.period_ms = max(1, round(controller.dt * 1000))
         self.pre_arm_last: NavSample | None = None
         self.disarm_deadline = 0.0
 
+    @property
+    def done(self) -> bool:
+        return self.state is FlightState.DONE
+
+    def _go(self, event: FlightEvent) -> None:
+        self.state = TRANSITIONS[(self.state, event)]
+
     def _event(self, now_s: float, kind: str, text: str) -> None:
         self.stats.events.append({"t_wall_s": round(now_s - self.start_s, 6), "kind": kind, "text": text})
-        if self.tap:
-            self.tap("event", now_s, {"kind": kind, "text": text})
+        self.tap.event(now_s, kind, text)
 
     def _heartbeat(self) -> bytes:
-        return self.codec.heartbeat(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID)
+        return self.codec.heartbeat(COMPANION_MAV_TYPE, COMPANION_AUTOPILOT)
 
     def _begin_disarm(self, now_s: float, exit_code: int, reason: str) -> None:
-        if self.state in ("disarming", "done"):
+        if self.state in (FlightState.DISARMING, FlightState.DONE):
             return
         self.exit_code, self.reason = exit_code, reason
         self._event(now_s, "error" if exit_code else "info", reason)
-        if self.state in ("flying", "arming"):
+        if self.state in (FlightState.FLYING, FlightState.ARMING):
             self.outbox.append(self.codec.command_long_arm(False, *BOARD))
-            self.state = "disarming"
             self.disarm_deadline = now_s + DISARM_WAIT_S
-        else:
-            self._end()
-
-    def _end(self) -> None:
-        self.state = "done"
-        self.done = True
+        self._go(FlightEvent.STOP)
 
     def fail(self, now_s: float, reason: str) -> None:
         """End at once with a failure (nothing more can be sent: no board, or the link is gone)."""
         self.exit_code, self.reason = 1, reason
         self._event(now_s, "error", reason)
-        self._end()
+        self._go(FlightEvent.FAIL)
 
     def abort(self, now_s: float, reason: str) -> None:
         """Stop from outside (a signal, a closed link): disarm if armed, exit non-zero."""
@@ -137,8 +179,7 @@ class Companion:
             elif mid == mavlink.MAVLINK_MSG_ID_RAW_RPM:
                 if 0 <= msg.index < 4 and math.isfinite(msg.frequency):
                     self.stats.board_rpm[msg.index] = msg.frequency
-                    if self.tap:
-                        self.tap("rpm", now_s, (msg.index, msg.frequency))
+                    self.tap.rpm(now_s, msg.index, msg.frequency)
             elif mid == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
                 text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("utf-8", "replace")
                 self.stats.statustext.append(text)
@@ -150,29 +191,29 @@ class Companion:
             self._event(now_s, "info", "board heartbeat seen")
         if self.lockstep_forced is None:
             self.lockstep = bool(msg.custom_mode & CUSTOM_MODE_LOCKSTEP)
-        if msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            if self.state == "arming":  # the ACK was lost, but the board says it is armed
+        if msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED:
+            if self.state is FlightState.ARMING:  # the ACK was lost, but the board says it is armed
                 self._armed(now_s, "armed (from the board's heartbeat)")
         else:
-            if self.state == "flying":
+            if self.state is FlightState.FLYING:
                 self._event(now_s, "disarm", "the board reports it is disarmed")
                 self.exit_code, self.reason = 1, "the board disarmed during the flight"
-                self._end()
-            elif self.state == "disarming":
+                self._go(FlightEvent.BOARD_DISARMED)
+            elif self.state is FlightState.DISARMING:
                 self._event(now_s, "disarm", "disarmed")
-                self._end()
+                self._go(FlightEvent.DISARMED)
 
     def _on_ack(self, msg, now_s: float) -> None:
-        if msg.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        if msg.command != MAV_CMD_COMPONENT_ARM_DISARM:
             return
-        if self.state == "arming":
+        if self.state is FlightState.ARMING:
             if msg.result == mavlink.MAV_RESULT_ACCEPTED:
                 self._armed(now_s, "armed")
             else:
                 self._begin_disarm(now_s, 1, f"the board refused to arm (MAV_RESULT {msg.result})")
-        elif self.state == "disarming":
+        elif self.state is FlightState.DISARMING:
             self._event(now_s, "disarm", "disarmed")
-            self._end()
+            self._go(FlightEvent.DISARMED)
 
     def _max_stamp_ms(self, now_s: float) -> int | None:
         """The latest plausible stamp: the last one plus the wall time since (at least one period, for
@@ -184,12 +225,12 @@ class Companion:
         return last + int(elapsed_ms) + 3 * self.period_ms + 10
 
     def _armed(self, now_s: float, text: str) -> None:
-        self.state = "flying"
+        self._go(FlightEvent.ARMED)
         self.last_nav_s = now_s
         self._event(now_s, "arm", text)
 
     def _on_sample(self, s: NavSample | Repeat, now_s: float) -> None:
-        if self.state != "flying":
+        if self.state is not FlightState.FLYING:
             self.stats.pre_arm_samples += 1
             if isinstance(s, NavSample):
                 self.pre_arm_last = s
@@ -222,8 +263,7 @@ class Companion:
             st.pos_err_max = max(st.pos_err_max, pe)
             ve = math.dist(s.vel_ned_m_s, ref.vel_ned_m_s)
             st.vel_err_sq += ve * ve
-        if self.tap:
-            self.tap("step", now_s, (s, ref, t, cmd))
+        self.tap.step(now_s, s, ref, t, cmd)
         om = self.omega_max
         if not all(math.isfinite(w) and 0.0 <= w <= om for w in cmd):
             st.commands_suppressed += 1
@@ -246,28 +286,28 @@ class Companion:
         if now_s >= self.next_hb_s:
             self.outbox.append(self._heartbeat())
             self.next_hb_s = now_s + HEARTBEAT_PERIOD_S
-        if self.state == "waiting" and self.board_seen:
-            self.state = "arming"
+        if self.state is FlightState.WAITING and self.board_seen:
+            self._go(FlightEvent.BOARD_SEEN)
             self.next_arm_s = self.arm_start_s = now_s
-        if self.state == "arming" and now_s - self.arm_start_s > ARM_TIMEOUT_S:
+        if self.state is FlightState.ARMING and now_s - self.arm_start_s > ARM_TIMEOUT_S:
             self._begin_disarm(now_s, 1, f"the board did not acknowledge the arm command within {ARM_TIMEOUT_S:g} s")
             return now_s
-        if self.state == "arming" and now_s >= self.next_arm_s:
+        if self.state is FlightState.ARMING and now_s >= self.next_arm_s:
             self.outbox.append(self.codec.command_long_arm(True, *BOARD))
             self.next_arm_s = now_s + ARM_RETRY_S
-        if self.state == "flying":
+        if self.state is FlightState.FLYING:
             limit = LOCKSTEP_NO_PROGRESS_S if self.lockstep else NAV_WATCHDOG_S
             if now_s - self.last_nav_s >= limit:
                 self._begin_disarm(now_s, 1, f"navigation lost: no complete sample for {now_s - self.last_nav_s:.3f} s"
                                    f" (limit {limit:g} s); motor commands stopped, disarm sent")
                 return now_s
             return min(self.next_hb_s, self.last_nav_s + limit)
-        if self.state == "disarming":
+        if self.state is FlightState.DISARMING:
             if now_s >= self.disarm_deadline:
-                self._end()
+                self._go(FlightEvent.DISARMED)
                 return now_s
             return min(self.next_hb_s, self.disarm_deadline)
-        if self.state == "arming":
+        if self.state is FlightState.ARMING:
             return min(self.next_hb_s, self.next_arm_s)
         return self.next_hb_s
 
@@ -289,7 +329,7 @@ class Companion:
             "commands_sent": st.commands_sent,
             "commands_suppressed": st.commands_suppressed,
             "repeats_answered": st.repeats_answered,
-            "saturated_steps": getattr(getattr(self.controller, "motors", None), "saturated_count", 0),
+            "saturated_steps": self.controller.saturated_steps,
             "link": self.codec.counters.as_dict(),
             "nav_rejected": self.nav.counters.as_dict(),
             "events": st.events,

@@ -1,29 +1,45 @@
 """The one loop for every transport: wait for bytes or the next deadline, feed the machine, send its output.
 
-``machine`` is a ``Companion`` or a ``BoardCore`` (both sans-I/O: ``receive(bytes, now)``,
-``poll(now) -> next deadline``, ``outbox``, ``done``). The clock is injected (monotonic by default) so
-tests can drive the loop; the loop measures latency from bytes in to answer out and the sample
-inter-arrival times.
+``machine`` is a ``Companion`` or a ``BoardCore``: a sans-I/O ``Machine``. The clock is injected
+(monotonic by default) so tests can drive the loop; the loop measures latency from bytes in to answer
+out and the sample inter-arrival times.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
+
+from fcstack.core.stats import percentile
+
+
+class Machine(Protocol):
+    outbox: list[bytes]  # what to send, emptied by the loop
+
+    @property
+    def done(self) -> bool: ...
+
+    @property
+    def answered(self) -> bool:
+        """True when the last ``receive`` answered a sample (the loop measures its latency)."""
+
+    def receive(self, data: bytes, now_s: float) -> None: ...
+
+    def poll(self, now_s: float) -> float:
+        """Do what is due at ``now_s``; return the time of the next thing due."""
+
+
+class Transport(Protocol):
+    def send(self, data: bytes) -> None: ...
+
+    def recv(self, timeout_s: float | None) -> bytes: ...
 
 
 @dataclass
 class LoopStats:
     latency_s: list = field(default_factory=list)  # bytes in -> answer sent, per answered sample
     arrivals_s: list = field(default_factory=list)  # receive times of answered samples
-
-
-def percentile(xs, q: float) -> float:
-    if not xs:
-        return float("nan")
-    s = sorted(xs)
-    k = min(len(s) - 1, max(0, round(q / 100.0 * (len(s) - 1))))
-    return s[k]
 
 
 def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
@@ -37,7 +53,7 @@ def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
     return out
 
 
-def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
+def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
         spin_s: float = 0.0, wake_early_s: float = 0.0) -> None:
     """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller.
 
@@ -85,7 +101,7 @@ def run(transport, machine, clock=time.monotonic, raw_tap=None, stats: LoopStats
             machine.receive(data, t_in)
             if out:
                 flush(t_in)
-                if getattr(machine, "answered", False):
+                if machine.answered:
                     stats.latency_s.append(clock() - t_in)
                     stats.arrivals_s.append(t_in)
     finally:

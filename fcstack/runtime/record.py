@@ -7,6 +7,7 @@ import sys
 import tomllib
 
 from fcstack import __version__
+from fcstack.core.types import NavSample, PlantState, Reference
 from fcstack.logs import (
     TIME_BASE_LOCKSTEP,
     TIME_BASE_REAL_TIME,
@@ -31,7 +32,8 @@ def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -
 
 
 class Recorder:
-    """Turns companion/board taps into log records. Log time: the sample's time in lockstep, else monotonic."""
+    """A ``FlightTap`` and a ``BoardTap`` that writes log records. Log time: the sample's time in lockstep,
+    else monotonic."""
 
     def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None):
         self.w, self.lockstep, self.controller = writer, lockstep, controller
@@ -44,34 +46,39 @@ class Recorder:
             self.last_ns = int(now_s * 1e9)
         return self.last_ns
 
-    def tap(self, kind: str, now_s: float, payload) -> None:
+    def step(self, now_s: float, s: NavSample, ref: Reference, t: float, cmd) -> None:
         w = self.w
-        if kind == "step":
-            s, ref, t, cmd = payload
-            ns = self._t(now_s, s.time_boot_ms)
-            w.write("/nav", ns, {"time_boot_ms": s.time_boot_ms, "pos_ned_m": s.pos_ned_m,
-                                 "vel_ned_m_s": s.vel_ned_m_s, "q_body_to_ned": s.q_body_to_ned,
-                                 "omega_body_rad_s": s.omega_body_rad_s})
-            w.write("/reference", ns, {"time_boot_ms": s.time_boot_ms, "t_s": t, "pos_ned_m": ref.pos_ned_m,
-                                       "vel_ned_m_s": ref.vel_ned_m_s, "yaw_rad": ref.yaw_rad,
-                                       "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n})
-            saturated = False
-            if self.controller is not None:
-                tel = self.controller.telemetry()
-                saturated = tel.pop("saturated")
-                tel["time_boot_ms"] = s.time_boot_ms
-                w.write("/control", ns, tel)
-            w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
-        elif kind == "rpm":
-            index, rpm = payload
-            w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm, "omega_rad_s": rpm * 3.141592653589793 / 30.0})
-        elif kind == "truth":  # board side: the true state at the start of each period
-            stamp, t, x = payload
-            w.write("/truth", self._t(now_s, stamp), {
-                "time_boot_ms": stamp, "t_s": t, "pos_ned_m": x[0:3], "vel_ned_m_s": x[3:6],
-                "q_body_to_ned": x[6:10], "omega_body_rad_s": x[10:13], "rotor_rad_s": x[13:17]})
-        elif kind == "event":
-            w.event(self._t(now_s), payload["kind"], payload["text"])
+        ns = self._t(now_s, s.time_boot_ms)
+        w.write("/nav", ns, {"time_boot_ms": s.time_boot_ms, "pos_ned_m": s.pos_ned_m,
+                             "vel_ned_m_s": s.vel_ned_m_s, "q_body_to_ned": s.q_body_to_ned,
+                             "omega_body_rad_s": s.omega_body_rad_s})
+        w.write("/reference", ns, {"time_boot_ms": s.time_boot_ms, "t_s": t, "pos_ned_m": ref.pos_ned_m,
+                                   "vel_ned_m_s": ref.vel_ned_m_s, "yaw_rad": ref.yaw_rad,
+                                   "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n})
+        saturated = False
+        if self.controller is not None:
+            tel = self.controller.telemetry()
+            saturated = tel.pop("saturated")
+            tel["time_boot_ms"] = s.time_boot_ms
+            w.write("/control", ns, tel)
+        w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
+
+    def rpm(self, now_s: float, index: int, rpm: float) -> None:
+        self.w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm,
+                                                     "omega_rad_s": rpm * 3.141592653589793 / 30.0})
+
+    def truth(self, now_s: float, time_boot_ms: int, t_s: float, x: PlantState) -> None:
+        """Board side: the true state at the start of each period."""
+        self.w.write("/truth", self._t(now_s, time_boot_ms), {
+            "time_boot_ms": time_boot_ms, "t_s": t_s, "pos_ned_m": x.pos_ned_m, "vel_ned_m_s": x.vel_ned_m_s,
+            "q_body_to_ned": x.q_body_to_ned, "omega_body_rad_s": x.omega_body_rad_s,
+            "rotor_rad_s": x.rotor_rad_s})
+
+    def applied(self, now_s: float, time_boot_ms: int, omega_rad_s) -> None:
+        """Board side: the companion's log has every command already (/motor_cmd)."""
+
+    def event(self, now_s: float, kind: str, text: str) -> None:
+        self.w.event(self._t(now_s), kind, text)
 
     def raw(self, direction: str, now_s: float, data: bytes) -> None:
         self.w.write_raw(direction, self.last_ns if self.lockstep else int(now_s * 1e9), data)

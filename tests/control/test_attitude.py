@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+from control_helpers import DT, FixedDerivative, cases, close
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fcstack.config import load_vehicle
 from fcstack.control.attitude import AttitudeInner, AttitudeOuter
 from fcstack.control.gains import attitude_inner_gains, attitude_outer_gains
-from fcstack.params import LoopGains, load_vehicle
-from fcstack.quat import kinematics
-from control_helpers import DT, FixedDerivative, cases, close
+from fcstack.core.params import LoopGains
+from fcstack.core.quat import kinematics
 
 VEHICLE = load_vehicle()
 

@@ -12,15 +12,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from control_helpers import DT, FixedDerivative
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fcstack.config import load_gains, load_vehicle
 from fcstack.control.attitude import AttitudeInner, AttitudeOuter
 from fcstack.control.gains import attitude_outer_gains
 from fcstack.control.position import PositionInner, PositionOuter
-from fcstack.params import LoopGains, load_gains, load_vehicle
-from fcstack.quat import kinematics
-from control_helpers import DT, FixedDerivative
+from fcstack.core.params import LoopGains
+from fcstack.core.quat import kinematics
 
 VEHICLE = load_vehicle()
 

@@ -5,14 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from control_helpers import DT, FixedDerivative
 from hypothesis import given
 from hypothesis import strategies as st
 
 from fcstack.control.euler import EulerAttitudeOuter
-from fcstack.params import LoopGains
-from fcstack.quat import euler_from_quat, kinematics, qnormalize, quat_from_euler
-from control_helpers import DT, FixedDerivative
-
+from fcstack.core.params import LoopGains
+from fcstack.core.quat import euler_from_quat, kinematics, qnormalize, quat_from_euler
 
 
 def euler_rates(theta, w) -> np.ndarray:

@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from control_helpers import cases, close
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fcstack.config import load_gains, load_vehicle
 from fcstack.control.gains import a322, attitude_inner_gains, attitude_outer_gains, h_inverse, pd_eigen
-from fcstack.params import load_gains, load_vehicle
-from control_helpers import cases, close
 
 
 def h_matrix(q):

@@ -3,10 +3,10 @@
 import math
 import random
 
+from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.diff import Differentiator
 from fcstack.control.tlc import TlcController
-from fcstack.params import load_gains, load_scenario, load_vehicle
-from fcstack.sim import f32, wire_sample
+from fcstack.sim.run import f32, wire_sample
 from fcstack.trajectory import make_reference
 from sitl.world import World
 
@@ -33,7 +33,7 @@ def fly(drop_fraction: float, seconds: float = 40.0, seed: int = 1) -> float:
         if t == 0.0 or rng.random() >= drop_fraction:  # a lost sample: the board holds the last command
             cmd = tuple(f32(c) for c in ctrl.step(wire_sample(world.sample()), ref(t), t))
         x = world.state
-        sq += math.dist(x[0:3], ref(t).pos_ned_m) ** 2
+        sq += math.dist(x.pos_ned_m, ref(t).pos_ned_m) ** 2
         n += 1
         world.advance(cmd)
     return math.sqrt(sq / n)

@@ -8,6 +8,7 @@ import numpy as np
 from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
+from fcstack.config import load_vehicle
 from fcstack.control.motors import (
     MotorAllocation,
     allocation_inverse,
@@ -15,7 +16,6 @@ from fcstack.control.motors import (
     gyroscopic_moment,
     rotor_wrench,
 )
-from fcstack.params import load_vehicle
 from sitl.plant import Plant
 
 VEHICLE = load_vehicle()

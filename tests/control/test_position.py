@@ -9,9 +9,9 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from fcstack.config import load_gains, load_vehicle
 from fcstack.control.position import PositionAllocation, PositionInner, PositionOuter
-from fcstack.params import load_gains, load_vehicle
-from fcstack.quat import euler_from_quat, qdot, rotation_matrix
+from fcstack.core.quat import euler_from_quat, qdot, rotation_matrix
 
 VEHICLE = load_vehicle()
 GAINS = load_gains()

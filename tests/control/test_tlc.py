@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from fcstack.config import load_gains, load_vehicle
 from fcstack.control.tlc import TlcController
-from fcstack.params import load_gains, load_vehicle
-from fcstack.types import NavSample, Reference
+from fcstack.core.types import NavSample, Reference
 
 VEHICLE = load_vehicle()
 GAINS = load_gains()

@@ -12,8 +12,9 @@ import struct
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from firmware_bridge import contract as c
-from firmware_bridge.cref import CrefError, build_cref, find_compiler, run_cref
+from fcstack.core import wire as w
+from fcstack.link.command import check_motor_values
+from firmware_bridge.cref import C_REASONS, CrefError, build_cref, find_compiler, run_cref
 from firmware_bridge.line import SerialLine
 
 
@@ -35,28 +36,28 @@ def cref(tmp_path_factory):
 
 @pytest.fixture()
 def mav():
-    return mavlink.MAVLink(None, srcSystem=c.COMPANION.sysid, srcComponent=c.COMPANION.compid)
+    return mavlink.MAVLink(None, srcSystem=w.COMPANION[0], srcComponent=w.COMPANION[1])
 
 
 def f32(x: float) -> float:
     return struct.unpack("<f", struct.pack("<f", x))[0]
 
 
-def command(mav, time_usec: int, omega, active: int = c.ACTIVE_MASK) -> bytes:
+def command(mav, time_usec: int, omega, active: int = w.ACTIVE_MASK) -> bytes:
     return mav.actuator_output_status_encode(time_usec, active, list(omega) + [0.0] * 28).pack(mav)
 
 
 def arm(
     mav,
-    param1: float = c.ARM_PARAM1,
-    target=(c.BOARD.sysid, c.BOARD.compid),
-    cmd_id: int = c.MAV_CMD_COMPONENT_ARM_DISARM,
+    param1: float = w.ARM_PARAM1,
+    target=(w.BOARD[0], w.BOARD[1]),
+    cmd_id: int = w.MAV_CMD_COMPONENT_ARM_DISARM,
 ) -> bytes:
     return mav.command_long_encode(*target, cmd_id, 0, param1, 0, 0, 0, 0, 0, 0).pack(mav)
 
 
 def disarm(mav) -> bytes:
-    return arm(mav, c.DISARM_PARAM1)
+    return arm(mav, w.DISARM_PARAM1)
 
 
 def events_of(lines, *kinds):
@@ -85,7 +86,7 @@ def test_build_reuses_the_generated_headers(cref):
 def _sweep_value(rng: random.Random) -> float:
     roll = rng.random()
     if roll < 0.6:
-        return rng.uniform(0.0, c.DEFAULT_OMEGA_MAX_RAD_S)  # almost never a float32: it rounds
+        return rng.uniform(0.0, w.DEFAULT_OMEGA_MAX_RAD_S)  # almost never a float32: it rounds
     if roll < 0.75:
         return rng.choice(
             (
@@ -114,19 +115,19 @@ def test_seeded_sweep_decodes_every_accepted_command_exactly(cref, mav):
     expected = [("arm", 0)]
     for k in range(1, 3001):
         omega = [_sweep_value(rng) if rng.random() < 0.3 else rng.uniform(0.0, 1000.0) for _ in range(4)]
-        active = c.ACTIVE_MASK if rng.random() < 0.95 else rng.choice((0b0111, 0b11111, 0, 0xFFFFFFFF))
+        active = w.ACTIVE_MASK if rng.random() < 0.95 else rng.choice((0b0111, 0b11111, 0, 0xFFFFFFFF))
         time_usec = k * 4000 + rng.randrange(4000)
         events.append((k, command(mav, time_usec, omega, active)))
         wire = tuple(f32(w) for w in omega)
-        reason = c.check_motor_command(active, wire, c.DEFAULT_OMEGA_MAX_RAD_S)
-        expected.append(("cmd", k, time_usec, wire) if reason is None else ("reject", k, str(reason)))
+        reason = check_motor_values(active, wire, w.DEFAULT_OMEGA_MAX_RAD_S)
+        expected.append(("cmd", k, time_usec, wire) if reason is None else ("reject", k, reason))
     lines = run_cref(cref, events)
     got = []
     for line in lines[:-2]:
         if line.kind == "cmd":
             got.append(("cmd", line.t_ms, line.time_usec, line.omega_rad_s))
         elif line.kind == "reject":
-            got.append(("reject", line.t_ms, line.reason))
+            got.append(("reject", line.t_ms, C_REASONS[line.reason]))
         else:
             got.append((line.kind, line.t_ms))
     assert got == expected  # float == float32-rounded float: bit-exact, and -0.0 == 0.0 only in sign
@@ -135,8 +136,8 @@ def test_seeded_sweep_decodes_every_accepted_command_exactly(cref, mav):
         assert [math.copysign(1.0, w) for w in line.omega_rad_s] == [math.copysign(1.0, w) for w in e[3]]
     counters, _ = final(lines)
     assert counters["commands"] == len(accepted) and 1500 < len(accepted) < 3000
-    assert sum(counters[f"reject_{r}"] for r in c.Reject) == 3000 - len(accepted)
-    assert all(counters[f"reject_{r}"] > 0 for r in c.Reject)
+    assert sum(counters[f"reject_{name}"] for name in C_REASONS) == 3000 - len(accepted)
+    assert all(counters[f"reject_{name}"] > 0 for name in C_REASONS)
     assert counters["parse_errors"] == 0 and counters["frames"] == 3001
 
 
@@ -154,7 +155,7 @@ def test_arm_and_disarm(cref, mav):
             (7, arm(mav, target=(1, 0))),  # addressed to every component of system 1: this board too
             (8, arm(mav)),  # already armed: acknowledged, changes nothing
             (9, arm(mav, cmd_id=mavlink.MAV_CMD_DO_SET_MODE)),
-            (10, mav.heartbeat_encode(c.COMPANION.mav_type, c.COMPANION.autopilot, 0, 0, 0).pack(mav)),
+            (10, mav.heartbeat_encode(w.COMPANION_MAV_TYPE, w.COMPANION_AUTOPILOT, 0, 0, 0).pack(mav)),
         ],
     )
     kinds = [(line.kind, line.t_ms, line.reason) for line in lines[:-2]]
@@ -219,7 +220,7 @@ def _watchdog_times(lines):
 
 def test_watchdog_fires_at_200_ms_not_199(cref, mav):
     ok = [1.0, 2.0, 3.0, 4.0]
-    assert c.COMMAND_WATCHDOG_MS == 200
+    assert w.COMMAND_WATCHDOG_MS == 200
     quiet = run_cref(cref, [(0, arm(mav)), (0, command(mav, 0, ok)), (199, b"")])
     assert _watchdog_times(quiet) == [] and final(quiet)[1].armed
     fired = run_cref(cref, [(0, arm(mav)), (0, command(mav, 0, ok)), (199, b""), (200, b""), (500, b"")])
@@ -264,8 +265,8 @@ def test_parser_resynchronises_after_a_flipped_bit_a_cut_frame_and_a_bad_flag(cr
 
 
 def test_noisy_line_decodes_intact_commands_exactly_and_accepts_no_corrupted_one(cref, mav):
-    line = SerialLine(c.SERIAL_BAUD, bit_error_rate=1e-4, drop_rate=1e-3, seed=11)
-    period_s = 1.0 / c.DEFAULT_CONTROL_RATE_HZ
+    line = SerialLine(w.SERIAL_BAUD, bit_error_rate=1e-4, drop_rate=1e-3, seed=11)
+    period_s = 1.0 / w.DEFAULT_CONTROL_RATE_HZ
     events = [(0, arm(mav))]
     sent: list[tuple[float, ...]] = []
     intact: list[bool] = []

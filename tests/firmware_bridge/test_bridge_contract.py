@@ -8,6 +8,8 @@ import random
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from fcstack.core import wire as w
+from fcstack.link.command import CommandRejection, check_motor_values
 from firmware_bridge import contract as c
 
 
@@ -26,7 +28,7 @@ def _nonzero(rng: random.Random) -> float:
 
 
 def _heartbeat(mav: mavlink.MAVLink) -> bytes:
-    return mav.heartbeat_encode(c.BOARD.mav_type, c.BOARD.autopilot, 0, 0, 0).pack(mav)
+    return mav.heartbeat_encode(w.BOARD_MAV_TYPE, w.BOARD_AUTOPILOT, 0, 0, 0).pack(mav)
 
 
 def _nav_sample(mav: mavlink.MAVLink, rng: random.Random, t_ms: int) -> list[bytes]:
@@ -39,8 +41,8 @@ def _nav_sample(mav: mavlink.MAVLink, rng: random.Random, t_ms: int) -> list[byt
 
 
 def _motor_command(mav: mavlink.MAVLink, rng: random.Random, t_ms: int) -> bytes:
-    omega = [rng.uniform(1.0, c.DEFAULT_OMEGA_MAX_RAD_S) for _ in range(4)] + [0.0] * 28
-    return mav.actuator_output_status_encode(t_ms * 1000, c.ACTIVE_MASK, omega).pack(mav)
+    omega = [rng.uniform(1.0, w.DEFAULT_OMEGA_MAX_RAD_S) for _ in range(4)] + [0.0] * 28
+    return mav.actuator_output_status_encode(t_ms * 1000, w.ACTIVE_MASK, omega).pack(mav)
 
 
 def _rpm_set(mav: mavlink.MAVLink, rng: random.Random) -> list[bytes]:
@@ -48,22 +50,22 @@ def _rpm_set(mav: mavlink.MAVLink, rng: random.Random) -> list[bytes]:
 
 
 def test_identities_ids_and_rules_match_pymavlink():
-    assert (c.BOARD.sysid, c.BOARD.compid) == (1, mavlink.MAV_COMP_ID_AUTOPILOT1)
-    assert (c.BOARD.mav_type, c.BOARD.autopilot) == (
+    assert (w.BOARD[0], w.BOARD[1]) == (1, mavlink.MAV_COMP_ID_AUTOPILOT1)
+    assert (w.BOARD_MAV_TYPE, w.BOARD_AUTOPILOT) == (
         mavlink.MAV_TYPE_QUADROTOR,
         mavlink.MAV_AUTOPILOT_GENERIC,
     )
-    assert (c.COMPANION.sysid, c.COMPANION.compid) == (1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
-    assert (c.COMPANION.mav_type, c.COMPANION.autopilot) == (
+    assert (w.COMPANION[0], w.COMPANION[1]) == (1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
+    assert (w.COMPANION_MAV_TYPE, w.COMPANION_AUTOPILOT) == (
         mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
         mavlink.MAV_AUTOPILOT_INVALID,
     )
-    for msg_id in c.MsgId:
+    for msg_id in w.MsgId:
         assert getattr(mavlink, f"MAVLINK_MSG_ID_{msg_id.name}") == msg_id
-    assert c.MAV_CMD_COMPONENT_ARM_DISARM == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-    assert c.MAV_MODE_FLAG_SAFETY_ARMED == mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    assert (c.COMMAND_WATCHDOG_MS, c.NAV_WATCHDOG_MS) == (200, 100)
-    assert (c.LOCKSTEP_RESEND_MS, c.LOCKSTEP_NO_PROGRESS_MS) == (100, 2000)
+    assert w.MAV_CMD_COMPONENT_ARM_DISARM == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert w.MAV_MODE_FLAG_SAFETY_ARMED == mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert (w.COMMAND_WATCHDOG_MS, w.NAV_WATCHDOG_MS) == (200, 100)
+    assert (w.LOCKSTEP_RESEND_MS, w.LOCKSTEP_NO_PROGRESS_MS) == (100, 2000)
 
 
 def test_worst_case_frame_sizes_are_what_pymavlink_packs():
@@ -71,20 +73,20 @@ def test_worst_case_frame_sizes_are_what_pymavlink_packs():
     mav = _mav(1, 1)
     att, pos = _nav_sample(mav, rng, 1234)
     rpm = _rpm_set(mav, rng)
-    assert len(att) == c.FRAME_BYTES_MAX[c.MsgId.ATTITUDE_QUATERNION] == 44
-    assert len(pos) == c.FRAME_BYTES_MAX[c.MsgId.LOCAL_POSITION_NED] == 40
-    assert len(_motor_command(mav, rng, 4)) == c.FRAME_BYTES_MAX[c.MsgId.ACTUATOR_OUTPUT_STATUS] == 40
-    assert [len(f) for f in rpm] == [c.RAW_RPM_INDEX0_FRAME_BYTES_MAX] + [
-        c.FRAME_BYTES_MAX[c.MsgId.RAW_RPM]
+    assert len(att) == w.FRAME_BYTES_MAX[w.MsgId.ATTITUDE_QUATERNION] == 44
+    assert len(pos) == w.FRAME_BYTES_MAX[w.MsgId.LOCAL_POSITION_NED] == 40
+    assert len(_motor_command(mav, rng, 4)) == w.FRAME_BYTES_MAX[w.MsgId.ACTUATOR_OUTPUT_STATUS] == 40
+    assert [len(f) for f in rpm] == [w.RAW_RPM_INDEX0_FRAME_BYTES_MAX] + [
+        w.FRAME_BYTES_MAX[w.MsgId.RAW_RPM]
     ] * 3
-    assert len(_heartbeat(mav)) == c.FRAME_BYTES_MAX[c.MsgId.HEARTBEAT]
+    assert len(_heartbeat(mav)) == w.FRAME_BYTES_MAX[w.MsgId.HEARTBEAT]
     # Zeros in the content only ever shorten a frame.
     assert len(mav.attitude_quaternion_encode(0, 1, 0, 0, 0, 0, 0, 0).pack(mav)) < len(att)
-    assert len(mav.actuator_output_status_encode(0, c.ACTIVE_MASK, [0.0] * 32).pack(mav)) < 40
+    assert len(mav.actuator_output_status_encode(0, w.ACTIVE_MASK, [0.0] * 32).pack(mav)) < 40
     # Signing adds the same 13 bytes to every frame.
     signed = _mav(1, 1, signing=True)
-    assert len(_motor_command(signed, rng, 4)) == 40 + c.MAVLINK2_SIGNATURE_BYTES
-    assert len(_heartbeat(signed)) == c.FRAME_BYTES_MAX[c.MsgId.HEARTBEAT] + c.MAVLINK2_SIGNATURE_BYTES
+    assert len(_motor_command(signed, rng, 4)) == 40 + w.MAVLINK2_SIGNATURE_BYTES
+    assert len(_heartbeat(signed)) == w.FRAME_BYTES_MAX[w.MsgId.HEARTBEAT] + w.MAVLINK2_SIGNATURE_BYTES
 
 
 @pytest.mark.parametrize("rate_hz", [250, 500, 1000])
@@ -97,10 +99,10 @@ def test_budget_equals_one_second_of_packed_worst_case_traffic(rate_hz, signing)
     for t_ms in range(0, 1000, period_ms):
         down += sum(map(len, _nav_sample(board, rng, t_ms)))
         up += len(_motor_command(companion, rng, t_ms))
-    down += sum(len(f) for _ in range(c.DEFAULT_RPM_RATE_HZ) for f in _rpm_set(board, rng))
+    down += sum(len(f) for _ in range(w.DEFAULT_RPM_RATE_HZ) for f in _rpm_set(board, rng))
     down += len(_heartbeat(board))
     up += len(_heartbeat(companion))
-    budget = c.link_budget(rate_hz, c.DEFAULT_RPM_RATE_HZ, c.SERIAL_BAUD, signing)
+    budget = c.link_budget(rate_hz, w.DEFAULT_RPM_RATE_HZ, w.SERIAL_BAUD, signing)
     assert (budget.down_bytes_s, budget.up_bytes_s) == (down, up)
     assert budget.capacity_bytes_s == 92160
     assert math.isclose(budget.down_fraction, down / 92160)
@@ -147,11 +149,11 @@ def test_budget_refuses_inputs_outside_the_contract():
 
 def test_motor_command_rule():
     ok = (0.0, 1.0, 999.0, 1000.0)
-    assert c.check_motor_command(0b1111, ok, 1000.0) is None
-    assert c.check_motor_command(0b0111, ok, 1000.0) is c.Reject.MASK
-    assert c.check_motor_command(0b11111, ok, 1000.0) is c.Reject.MASK
-    assert c.check_motor_command(0b1111, (1.0, math.nan, 1.0, 1.0), 1000.0) is c.Reject.NONFINITE
-    assert c.check_motor_command(0b1111, (1.0, 1.0, math.inf, 1.0), 1000.0) is c.Reject.NONFINITE
-    assert c.check_motor_command(0b1111, (1.0, 1.0, 1.0, -1e-30), 1000.0) is c.Reject.NEGATIVE
-    assert c.check_motor_command(0b1111, (1000.0001, 1.0, 1.0, 1.0), 1000.0) is c.Reject.ABOVE_MAX
-    assert c.check_motor_command(0b1111, (-0.0, 1.0, 1.0, 1.0), 1000.0) is None
+    assert check_motor_values(0b1111, ok, 1000.0) is None
+    assert check_motor_values(0b0111, ok, 1000.0) is CommandRejection.BAD_ACTIVE_MASK
+    assert check_motor_values(0b11111, ok, 1000.0) is CommandRejection.BAD_ACTIVE_MASK
+    assert check_motor_values(0b1111, (1.0, math.nan, 1.0, 1.0), 1000.0) is CommandRejection.NON_FINITE
+    assert check_motor_values(0b1111, (1.0, 1.0, math.inf, 1.0), 1000.0) is CommandRejection.NON_FINITE
+    assert check_motor_values(0b1111, (1.0, 1.0, 1.0, -1e-30), 1000.0) is CommandRejection.NEGATIVE
+    assert check_motor_values(0b1111, (1000.0001, 1.0, 1.0, 1.0), 1000.0) is CommandRejection.ABOVE_MAX
+    assert check_motor_values(0b1111, (-0.0, 1.0, 1.0, 1.0), 1000.0) is None

@@ -16,15 +16,15 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from firmware_bridge.cref import build_cref, run_cref
-from firmware_bridge.pty_link import PtyLink
+from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
-from fcstack.link.transport import open_link
 from fcstack.logs import read_log
-from fcstack.params import load_gains, load_scenario, load_vehicle
 from fcstack.runtime.companion import Companion
 from fcstack.runtime.loop import run
 from fcstack.trajectory import make_reference
+from fcstack.transport import open_link
+from firmware_bridge.cref import build_cref, run_cref
+from firmware_bridge.pty_link import PtyLink
 
 REPO = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH", "")) if p)}

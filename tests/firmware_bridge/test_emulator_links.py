@@ -8,13 +8,13 @@ import time
 
 import pytest
 
+from fcstack.transport import open_link
+from fcstack.transport.errors import LinkClosed, LinkError
 from firmware_bridge.contract import BudgetError
 from firmware_bridge.line import SerialLine
 from firmware_bridge.paced_link import PacedLink, _Direction
 from firmware_bridge.pty_link import PtyLink
-from firmware_bridge.serial_budget import serial_baud, serial_link_budget
-from fcstack.link.errors import LinkClosed, LinkError
-from fcstack.link.transport import open_link
+from firmware_bridge.serial_budget import serial_link_budget
 
 BAUD = 9600  # 960 bytes/s: a 96-byte chunk takes 100 ms, easy to see on a wall clock
 CHUNK = bytes(range(96))
@@ -209,24 +209,6 @@ def test_pty_link_reports_its_device():
 # --- the serial budget ---------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(
-    ("conn", "baud"),
-    [
-        ("/dev/ttyUSB0", 921600),
-        ("/dev/ttyUSB0,115200", 115200),
-        ("/dev/pts/3,921600", 921600),
-        ("udpout:127.0.0.1:14560", None),
-        ("UDPIN:0.0.0.0:14560", None),
-        ("tcp:localhost:5760", None),
-        ("tcpin:0.0.0.0:5760", None),
-        ("/dev/ttyUSB0,fast", None),
-        ("/dev/ttyUSB0,0", None),
-    ],
-)
-def test_serial_baud(conn, baud):
-    assert serial_baud(conn) == baud
-
-
 def test_budget_accepts_the_default_rate_and_refuses_1000_hz():
     budget = serial_link_budget("/dev/ttyUSB0,921600", 250, signing=False)
     assert budget is not None and budget.down_fraction < 0.3
@@ -236,6 +218,8 @@ def test_budget_accepts_the_default_rate_and_refuses_1000_hz():
     with pytest.raises(BudgetError, match="115200 baud"):
         serial_link_budget("/dev/ttyUSB0,115200", 250, signing=False)
     assert serial_link_budget("udpout:127.0.0.1:14560", 1000, signing=False) is None
+    with pytest.raises(LinkError, match="baud rate 'fast'"):
+        serial_link_budget("/dev/ttyUSB0,fast", 250, signing=False)
 
 
 def test_open_link_errors_are_one_line():

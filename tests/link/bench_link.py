@@ -12,7 +12,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcstack.link import MavlinkCodec, MavlinkSigning, NavAssembler, open_link  # noqa: E402
+from fcstack.link import open_link  # noqa: E402
+from fcstack.link.codec import MavlinkCodec
+from fcstack.link.nav import NavAssembler
+from fcstack.link.signing import MavlinkSigning
 
 Q, W = (0.9238795, 0.0, 0.3826834, 0.0), (0.01, -0.02, 0.5)
 ACT = [110.5, 220.25, 330.0, 999.9]

@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link import BOARD, COMPANION, MavlinkCodec
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
 
 f32 = st.floats(width=32, allow_nan=False)
 u32 = st.integers(0, 2**32 - 1)

@@ -5,14 +5,10 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link import (
-    CommandRejection,
-    MavlinkCodec,
-    NavAssembler,
-    Repeat,
-    validate_motor_command,
-)
-from fcstack.types import MotorCommand, NavSample
+from fcstack.core.types import MotorCommand, NavSample
+from fcstack.link.codec import MavlinkCodec
+from fcstack.link.command import CommandRejection, validate_motor_command
+from fcstack.link.nav import NavAssembler, Repeat
 
 Q_LEVEL = (1.0, 0.0, 0.0, 0.0)
 S = math.sqrt(0.5)

@@ -5,7 +5,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link import LinkError, MavlinkCodec, MavlinkSigning, load_key
+from fcstack.config import ConfigError
+from fcstack.config.signing_key import load_key
+from fcstack.link.codec import MavlinkCodec
+from fcstack.link.signing import MavlinkSigning
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))
@@ -55,13 +58,13 @@ def test_load_key_raw_and_hex(tmp_path):
 def test_load_key_rejects_anything_else(tmp_path, content):
     path = tmp_path / "bad.key"
     path.write_bytes(content)
-    with pytest.raises(LinkError, match="expected 32 raw bytes or 64 hex characters") as info:
+    with pytest.raises(ConfigError, match="expected 32 raw bytes or 64 hex characters") as info:
         load_key(path)
     assert "\n" not in str(info.value)
 
 
 def test_load_key_missing_file(tmp_path):
-    with pytest.raises(LinkError, match="No such file"):
+    with pytest.raises(ConfigError, match="No such file"):
         load_key(tmp_path / "nope.key")
 
 
@@ -185,10 +188,10 @@ def test_outgoing_timestamps_strictly_increase_even_if_the_clock_steps_back():
 
 
 def test_bad_key_length_and_link_id():
-    with pytest.raises(LinkError):
-        MavlinkSigning(bytes(16))
-    with pytest.raises(LinkError):
-        MavlinkSigning(KEY, link_id=256)
+    with pytest.raises(ValueError):
+        MavlinkSigning(bytes(16), clock_s=lambda: 0.0)
+    with pytest.raises(ValueError):
+        MavlinkSigning(KEY, link_id=256, clock_s=lambda: 0.0)
 
 
 @settings(max_examples=200, deadline=None)

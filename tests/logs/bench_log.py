@@ -15,8 +15,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
+from fcstack.core.types import NavSample  # noqa: E402
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter  # noqa: E402
-from fcstack.types import NavSample  # noqa: E402
 
 RATE_HZ = 250
 

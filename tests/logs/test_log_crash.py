@@ -21,7 +21,7 @@ RATE_HZ = 250
 CHILD = r"""
 import sys, time
 from fcstack.logs import FlightLogWriter, TIME_BASE_REAL_TIME, params_metadata
-from fcstack.types import NavSample
+from fcstack.core.types import NavSample
 
 w = FlightLogWriter(
     sys.argv[1],

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from fcstack.core.types import NavSample
 from fcstack.logs import (
     TIME_BASE_LOCKSTEP,
     FlightLogWriter,
@@ -16,7 +17,6 @@ from fcstack.logs import (
     read_log,
 )
 from fcstack.logs.schema import CHANNEL_BY_TOPIC, CHANNELS, EVENT_KINDS
-from fcstack.types import NavSample
 
 VEHICLE = {
     "name": "paper-quadrotor",

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import timeit
 
+from fcstack.core.types import NavSample
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter, read_log
-from fcstack.types import NavSample
 
 NAV = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
 CONTROL = {f"k{i}": float(i) for i in range(30)} | {

@@ -13,11 +13,14 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
-from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.core.taps import AppliedCommands, FanOut
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
-from fcstack.params import load_gains, load_scenario, load_vehicle
 from fcstack.runtime.companion import Companion
+from fcstack.sim.metrics import TruthGrader
 from fcstack.trajectory import make_reference
 from sitl.board import BoardCore
 
@@ -31,10 +34,16 @@ class RecordingController:
 
     def __init__(self, inner, broken_after: int | None = None, broken_value=math.nan):
         self.inner = inner
-        self.motors = inner.motors
-        self.dt = inner.dt
+        self.dt, self.structure = inner.dt, inner.structure
         self.navs: list = []
         self.broken_after, self.broken_value = broken_after, broken_value
+
+    @property
+    def saturated_steps(self) -> int:
+        return self.inner.saturated_steps
+
+    def telemetry(self) -> dict:
+        return self.inner.telemetry()
 
     def step(self, nav, ref, t_s):
         self.navs.append(nav)
@@ -55,9 +64,11 @@ class Rig:
         def signing():  # signing timestamps follow the fake clock, from an arbitrary date
             return None if key is None else MavlinkSigning(key, clock_s=lambda: 1.7e9 + self.t)
 
+        self.applied, self.grader = AppliedCommands(), TruthGrader(make_reference(self.scenario.trajectory))
         self.board = BoardCore(self.vehicle, self.scenario, lockstep, 0.0,
                                board_duration_s if board_duration_s is not None else duration_s + 5.0,
-                               codec=MavlinkCodec(*BOARD, signing=signing(), peer=COMPANION))
+                               codec=MavlinkCodec(*BOARD, signing=signing(), peer=COMPANION),
+                               tap=FanOut(self.applied, self.grader))
         self.controller = RecordingController(
             TlcController(self.vehicle, gains, self.scenario.control_hz, self.scenario.mode), **(controller_kw or {}))
         self.comp = Companion(self.controller, make_reference(self.scenario.trajectory), duration_s, 0.0,
@@ -145,6 +156,6 @@ class Rig:
         assert s["ok"], s["reason"]
         assert "complete" in s["reason"]
         assert s["tracking_vs_received_nav"]["pos_err_max_m"] < pos_err_max_m
-        assert b["truth"]["pos_err_max_m"] < pos_err_max_m
+        assert self.grader.summary()["pos_err_max_m"] < pos_err_max_m
         assert b["commands_rejected"] == {}
         self.assert_commands_sane()

@@ -19,9 +19,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from runtime_procs import Procs, seconds_in, udp_ports_of
 from runtime_rig import Rig
 
-from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
-from fcstack.link.transport import open_link
-from fcstack.params import load_scenario, load_vehicle
+from fcstack.config import load_scenario, load_vehicle
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
+from fcstack.sim.metrics import TruthGrader
+from fcstack.trajectory import make_reference
+from fcstack.transport import open_link
 from sitl.board import BoardCore
 
 pytestmark = pytest.mark.process
@@ -114,7 +117,8 @@ def serve(link, board: BoardCore, deadline_s: float) -> None:
 def test_fly_keeps_flying_through_junk_and_disarms_when_samples_stop():
     with Procs() as ps, open_link("udpin:127.0.0.1:0") as link:
         fly = ps.fly(link.local_address[1], "--duration", "5", "--real-time")
-        board = BoardCore(load_vehicle(), load_scenario("hover"), False, time.monotonic(), 10.0)
+        grader = TruthGrader(make_reference(load_scenario("hover").trajectory))
+        board = BoardCore(load_vehicle(), load_scenario("hover"), False, time.monotonic(), 10.0, tap=grader)
         junky = JunkyBoardLink(link, board, cut_at_s=1.0)
         serve(junky, board, time.monotonic() + 15.0)
         rc, s = fly.finish(10)
@@ -129,7 +133,7 @@ def test_fly_keeps_flying_through_junk_and_disarms_when_samples_stop():
     for counter in ("non_finite", "bad_quaternion_norm", "backwards", "unpaired", "repeats"):
         assert nav[counter] > 0, counter
     b = board.summary()
-    assert b["commands_rejected"] == {} and b["truth"]["pos_err_max_m"] < 1e-5
+    assert b["commands_rejected"] == {} and grader.summary()["pos_err_max_m"] < 1e-5
     assert b["reason"].startswith("disarmed by the companion")
 
     # Every command was finite and in range; none came after the disarm.

@@ -16,9 +16,10 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from runtime_rig import Rig
 
-from fcstack.link.codec import COMPANION, MavlinkCodec
-from fcstack.params import load_gains, load_scenario, load_vehicle
-from fcstack.sim import run_scenario
+from fcstack.config import load_gains, load_scenario, load_vehicle
+from fcstack.core.wire import COMPANION
+from fcstack.link.codec import MavlinkCodec
+from fcstack.sim.run import run_scenario
 
 SAMPLES_1S = 251  # samples answered in a 1 s flight at 250 Hz (t = 0 .. 1 s)
 PERIOD_S = 0.004
@@ -381,7 +382,7 @@ def test_seeded_sensor_noise_lockstep_does_not_depend_on_the_wait_before_arming(
     late = Rig(lockstep=True, scenario=str(scenario), to_companion=lambda d, rig: [d] if rig.t > 0.5 else []).run()
     assert late.board.summary()["events"][0]["t_wall_s"] > 0.9  # armed at the board's next heartbeat
     ref = run_scenario(load_vehicle(), load_gains(), load_scenario(str(scenario)), duration_s=1.0)
-    assert prompt.board.cmd_log == late.board.cmd_log == ref.commands[:SAMPLES_1S]
+    assert prompt.applied.commands == late.applied.commands == ref.commands[:SAMPLES_1S]
 
 
 @pytest.mark.parametrize("lockstep", [False, True], ids=["real-time", "lockstep"])

@@ -3,13 +3,14 @@
 import threading
 import time
 
+from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
-from fcstack.link.transport import open_link
-from fcstack.params import load_gains, load_scenario, load_vehicle
+from fcstack.core.taps import AppliedCommands
 from fcstack.runtime.companion import Companion
 from fcstack.runtime.loop import run
-from fcstack.sim import run_scenario
+from fcstack.sim.run import run_scenario
 from fcstack.trajectory import make_reference
+from fcstack.transport import open_link
 from sitl.board import BoardCore
 
 DURATION_S = 2.0
@@ -19,7 +20,7 @@ def fly_lockstep_over_udp(scenario_name: str, duration_s: float):
     vehicle, gains, scenario = load_vehicle(), load_gains(), load_scenario(scenario_name)
     board_link = open_link("udpin:127.0.0.1:0")
     port = board_link.local_address[1]
-    board = BoardCore(vehicle, scenario, True, time.monotonic(), duration_s)
+    board = BoardCore(vehicle, scenario, True, time.monotonic(), duration_s, tap=AppliedCommands())
     th = threading.Thread(target=run, args=(board_link, board), daemon=True)
     th.start()
     ctrl = TlcController(vehicle, gains, scenario.control_hz, scenario.mode)
@@ -38,12 +39,12 @@ def test_udp_lockstep_matches_in_process_bit_for_bit():
     assert not board.failed, board.reason
     ref = run_scenario(load_vehicle(), load_gains(), load_scenario("case-b"), duration_s=DURATION_S)
     n = round(DURATION_S * 250) + 1
-    assert len(board.cmd_log) == n
-    assert board.cmd_log == ref.commands[:n]
+    assert len(board.tap.commands) == n
+    assert board.tap.commands == ref.commands[:n]
 
 
 def test_two_lockstep_runs_are_identical():
     a, _ = fly_lockstep_over_udp("case-b", 1.0)
     b, _ = fly_lockstep_over_udp("case-b", 1.0)
-    assert a.cmd_log == b.cmd_log and len(a.cmd_log) == 251
+    assert a.tap.commands == b.tap.commands and len(a.tap.commands) == 251
     assert a.world.state == b.world.state

@@ -14,9 +14,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from fcstack.config import load_vehicle
 from fcstack.control.motors import gyroscopic_moment
-from fcstack.params import load_vehicle
-from fcstack.quat import quat_from_euler, rotation_matrix
+from fcstack.core.quat import quat_from_euler, rotation_matrix
 from sitl.plant import STATE_SIZE, Plant
 
 VEHICLE = load_vehicle()
@@ -118,7 +118,7 @@ def test_rk4_steps_match_vectors_stage_by_stage(vectors):
             want[3:6] += thrust_direction_scaling(VEHICLE, xs)
             close(plant.derivative(xs, cmd, f, m), want, 1e-12, f"case {i} {stage}")
         # the two extensions off the unit sphere agree on the step to far below the tolerance
-        close(plant.step(x, cmd, dt, f, m), c["x_next"], 1e-12, f"case {i} x_next")
+        close(plant.step_array(x, cmd, dt, f, m), c["x_next"], 1e-12, f"case {i} x_next")
 
 
 def test_rk4_step_of_the_project_plant_differs_only_through_the_gyroscopic_term(vectors):
@@ -127,8 +127,8 @@ def test_rk4_step_of_the_project_plant_differs_only_through_the_gyroscopic_term(
     for i, c in enumerate(cases(vectors, "rk4_step")):
         x, cmd, dt = c["x"], c["Omega_cmd"], c["dt"]
         f, m = tuple(c["F_ext_earth"]), tuple(c["M_ext_body"])
-        a = Plant(no_rotor).step(x, cmd, dt, f, m)
-        b = PaperSignPlant(no_rotor).step(x, cmd, dt, f, m)
+        a = Plant(no_rotor).step_array(x, cmd, dt, f, m)
+        b = PaperSignPlant(no_rotor).step_array(x, cmd, dt, f, m)
         assert a == b, f"case {i}"
 
 
@@ -150,7 +150,7 @@ def test_torque_free_body_conserves_momentum_and_energy(jxz):
     cmd = (0.0, 0.0, 0.0, 0.0)
     h0, e0 = momentum_and_energy(v, x)
     for _ in range(10_000):  # 10 s at 1 kHz
-        x = plant.step(x, cmd, 1e-3)
+        x = plant.step_array(x, cmd, 1e-3)
         assert abs(math.fsum(c * c for c in x[6:10]) - 1.0) < 1e-15
     h, e = momentum_and_energy(v, x)
     assert np.linalg.norm(h - h0) <= 1e-9 * np.linalg.norm(h0)
@@ -165,7 +165,7 @@ def test_hover_at_trim_stays_put():
     x = [1.0, -2.0, -10.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] + [om] * 4 + [0.0] * 4
     x0 = list(x)
     for _ in range(10_000):
-        x = plant.step(x, (om, om, om, om), 1e-3)
+        x = plant.step_array(x, (om, om, om, om), 1e-3)
     assert math.dist(x[0:3], x0[0:3]) < 1e-9
     assert max(abs(v) for v in x[3:6] + x[10:13]) < 1e-12
     assert x[6:10] == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-15)
@@ -174,7 +174,7 @@ def test_hover_at_trim_stays_put():
 def test_rotor_speeds_are_limited_by_the_step():
     plant = Plant(VEHICLE)
     x = [0.0] * 6 + [1.0, 0.0, 0.0, 0.0] + [0.0] * 3 + [999.9, 0.1, 500.0, 500.0] + [5000.0, -5000.0, 0.0, 0.0]
-    y = plant.step(x, (2000.0, -100.0, 500.0, 500.0), 1e-3)
+    y = plant.step_array(x, (2000.0, -100.0, 500.0, 500.0), 1e-3)
     assert y[13] == VEHICLE.omega_max_rad_s and y[17] == 0.0
     assert y[14] == 0.0 and y[18] == 0.0
     assert 0.0 < y[15] < VEHICLE.omega_max_rad_s

@@ -8,8 +8,9 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from fcstack.params import load_scenario
-from fcstack.quat import qconj, qmul
+from fcstack.config import load_scenario
+from fcstack.core.quat import qconj, qmul
+from fcstack.core.types import PlantState
 from sitl.sensors import NavSensor
 
 HOVER = resources.files("fcstack.data").joinpath("scenarios/hover.toml").read_text()
@@ -21,10 +22,11 @@ def scenario(tmp_path, extra: str = "", name: str = "s.toml"):
     return load_scenario(p)
 
 
-def state(k: int) -> list[float]:
+def state(k: int) -> PlantState:
     """A distinct, recognisable true state for tick k."""
     q = (math.cos(0.01 * k), math.sin(0.01 * k), 0.0, 0.0)
-    return [k, 10 + k, 20 + k, 0.1 * k, 0.2 * k, 0.3 * k, *q, 0.01 * k, 0.02 * k, 0.03 * k] + [0.0] * 8
+    return PlantState.from_array([k, 10 + k, 20 + k, 0.1 * k, 0.2 * k, 0.3 * k, *q, 0.01 * k, 0.02 * k, 0.03 * k]
+                                 + [0.0] * 8)
 
 
 X0 = state(0)
@@ -41,19 +43,19 @@ def test_delays_are_whole_control_periods(tmp_path, hz):
         sensor.record(state(k))
         pos, vel, q, w = sensor.measure()
         # before t = 0 the delay line holds the initial state
-        assert pos == tuple(state(max(0, k - n_pos))[0:3]), k
-        assert vel == tuple(state(max(0, k - n_vel))[3:6]), k
-        assert q == tuple(state(max(0, k - n_att))[6:10]), k
-        assert w == tuple(state(max(0, k - n_rate))[10:13]), k
+        assert pos == state(max(0, k - n_pos)).pos_ned_m, k
+        assert vel == state(max(0, k - n_vel)).vel_ned_m_s, k
+        assert q == state(max(0, k - n_att)).q_body_to_ned, k
+        assert w == state(max(0, k - n_rate)).omega_body_rad_s, k
 
 
 def test_no_delay_gives_the_current_state(tmp_path):
     sensor = NavSensor(scenario(tmp_path), X0)
-    assert sensor.measure() == (tuple(X0[0:3]), tuple(X0[3:6]), tuple(X0[6:10]), tuple(X0[10:13]))
+    assert sensor.measure() == (tuple(X0.pos_ned_m), tuple(X0.vel_ned_m_s), tuple(X0.q_body_to_ned), tuple(X0.omega_body_rad_s))
     for k in range(1, 5):
         x = state(k)
         sensor.record(x)
-        assert sensor.measure() == (tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]), tuple(x[10:13]))
+        assert sensor.measure() == (x.pos_ned_m, x.vel_ned_m_s, x.q_body_to_ned, x.omega_body_rad_s)
 
 
 def test_noise_off_is_exact_truth_even_with_sigmas_set(tmp_path):
@@ -62,22 +64,22 @@ def test_noise_off_is_exact_truth_even_with_sigmas_set(tmp_path):
     for k in range(1, 50):
         x = state(k)
         sensor.record(x)
-        assert sensor.measure() == (tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]), tuple(x[10:13]))
+        assert sensor.measure() == (x.pos_ned_m, x.vel_ned_m_s, x.q_body_to_ned, x.omega_body_rad_s)
 
 
 def noise_samples(sc, n: int) -> np.ndarray:
     """n measurements of a constant true state, as errors: pos(3), vel(3), attitude(3, body rad), rate(3)."""
     sensor = NavSensor(sc, X0)
-    q0 = tuple(X0[6:10])
+    q0 = tuple(X0.q_body_to_ned)
     out = np.empty((n, 12))
     for k in range(n):
         sensor.record(X0)
         pos, vel, q, w = sensor.measure()
         e = qmul(qconj(q0), q)
-        out[k, 0:3] = np.subtract(pos, X0[0:3])
-        out[k, 3:6] = np.subtract(vel, X0[3:6])
+        out[k, 0:3] = np.subtract(pos, X0.pos_ned_m)
+        out[k, 3:6] = np.subtract(vel, X0.vel_ned_m_s)
         out[k, 6:9] = [2.0 * e[1] / e[0], 2.0 * e[2] / e[0], 2.0 * e[3] / e[0]]
-        out[k, 9:12] = np.subtract(w, X0[10:13])
+        out[k, 9:12] = np.subtract(w, X0.omega_body_rad_s)
     return out
 
 

@@ -13,8 +13,10 @@ import struct
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
-from fcstack.params import load_scenario, load_vehicle
+from fcstack.config import load_scenario, load_vehicle
+from fcstack.core.taps import AppliedCommands
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
 from sitl.board import BoardCore
 
 VEHICLE = load_vehicle()
@@ -28,7 +30,7 @@ def aos(codec: MavlinkCodec, time_usec: int, omega, active: int = 0b1111) -> byt
 
 
 def armed_board(lockstep: bool) -> tuple[BoardCore, MavlinkCodec]:
-    board = BoardCore(VEHICLE, load_scenario("hover"), lockstep, 0.0, 10.0)
+    board = BoardCore(VEHICLE, load_scenario("hover"), lockstep, 0.0, 10.0, tap=AppliedCommands())
     comp = MavlinkCodec(*COMPANION)
     board.poll(0.0)
     board.receive(comp.command_long_arm(True, *BOARD), 0.001)
@@ -59,11 +61,11 @@ def test_bad_command_is_rejected_whole_counted_and_does_not_advance_lockstep(ome
         board.receive(aos(comp, pending * 1000, omega, active), 0.002)
     s = board.summary()
     assert s["commands_rejected"] == {reason: 3}
-    assert board.world.tick == 0 and board.pending_ms == pending and board.cmd_log == []
-    assert board.cmd == tuple(board.world.state[13:17]) and board.outbox == []  # held: nothing stepped, no new sample
+    assert board.world.tick == 0 and board.pending_ms == pending and board.tap.commands == []
+    assert board.cmd == board.world.rotor_rad_s and board.outbox == []  # held: nothing stepped, no new sample
     assert [e["text"] for e in s["events"] if e["kind"] == "rejected"] == [f"motor command rejected: {reason}"]
     board.receive(aos(comp, pending * 1000, GOOD), 0.003)  # the good answer still advances it
-    assert board.world.tick == 1 and board.cmd_log == [GOOD]
+    assert board.world.tick == 1 and board.tap.commands == [GOOD]
 
 
 def test_time_that_answers_no_sample_is_rejected():
@@ -76,7 +78,7 @@ def test_time_that_answers_no_sample_is_rejected():
 def test_bounds_themselves_are_accepted(omega):
     board, comp = armed_board(lockstep=True)
     board.receive(aos(comp, board.pending_ms * 1000, omega), 0.002)
-    assert board.summary()["commands_rejected"] == {} and board.cmd_log == [omega]
+    assert board.summary()["commands_rejected"] == {} and board.tap.commands == [omega]
 
 
 def test_answer_to_another_sample_is_stale_in_lockstep():
@@ -107,16 +109,16 @@ def test_bad_commands_do_not_replace_the_held_command_nor_feed_the_watchdog(omeg
 
 
 def test_commands_while_disarmed_are_ignored_and_counted():
-    board = BoardCore(VEHICLE, load_scenario("hover"), True, 0.0, 10.0)
+    board = BoardCore(VEHICLE, load_scenario("hover"), True, 0.0, 10.0, tap=AppliedCommands())
     comp = MavlinkCodec(*COMPANION)
-    x0 = list(board.world.state)
+    x0 = board.world.state
     t = 0.0
     for _ in range(50):
         board.poll(t)
         board.receive(aos(comp, board.pending_ms * 1000, (OMEGA_MAX,) * 4), t)
         t += 0.004
     assert board.stats.commands_disarmed == 50 and board.stats.commands_applied == 0
-    assert board.world.tick == 0 and board.world.state == x0 and board.cmd_log == []
+    assert board.world.tick == 0 and board.world.state == x0 and board.tap.commands == []
     # After the companion's disarm, too.
     board.receive(comp.command_long_arm(True, *BOARD), t)
     board.receive(aos(comp, board.pending_ms * 1000, GOOD), t)
@@ -147,4 +149,4 @@ def test_noise_and_messages_with_an_id_field_do_not_break_the_board():
     board.receive(good, 0.002)
     s = board.summary()
     assert s["link"]["parse_errors"] + s["link"]["crc_errors"] >= 2
-    assert board.armed and board.world.tick == 1 and board.cmd_log == [GOOD]
+    assert board.armed and board.world.tick == 1 and board.tap.commands == [GOOD]

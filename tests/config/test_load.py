@@ -8,7 +8,7 @@ from importlib import resources
 
 import pytest
 
-from fcstack.params import (
+from fcstack.config import (
     SCENARIO_NAMES,
     ConfigError,
     load_gains,

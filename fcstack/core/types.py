@@ -8,6 +8,7 @@ the paper's eq. 10 allocation matrix (index 0..3 here and on the wire).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -50,3 +51,27 @@ class Reference:
     yaw_rad: float | None = None
     euler_rad: Vec3 | None = None
     thrust_n: float = 0.0
+
+
+class PlantState(NamedTuple):
+    """The true state of the simulated vehicle (eqs. 4-13 with second-order motors).
+
+    ``to_array`` / ``from_array`` give the integrator's flat 21-float layout (the shared test vectors'):
+    position, velocity, quaternion, body rates, rotor speeds, rotor accelerations.
+    """
+
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    q_body_to_ned: Quat
+    omega_body_rad_s: Vec3
+    rotor_rad_s: Vec4
+    rotor_acc_rad_s2: Vec4
+
+    def to_array(self) -> list[float]:
+        return [*self.pos_ned_m, *self.vel_ned_m_s, *self.q_body_to_ned, *self.omega_body_rad_s,
+                *self.rotor_rad_s, *self.rotor_acc_rad_s2]
+
+    @classmethod
+    def from_array(cls, x) -> PlantState:
+        return cls((x[0], x[1], x[2]), (x[3], x[4], x[5]), (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
+                   (x[13], x[14], x[15], x[16]), (x[17], x[18], x[19], x[20]))

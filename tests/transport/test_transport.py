@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from fcstack.link import LinkClosed, LinkError, MavlinkCodec, open_link
-from fcstack.link.transport import SerialTransport, TcpTransport, UdpTransport
+from fcstack.link.codec import MavlinkCodec
+from fcstack.transport import LinkClosed, LinkError, SerialTransport, TcpTransport, UdpTransport, open_link
 
 
 def free_port(kind=socket.SOCK_DGRAM):

@@ -15,17 +15,20 @@ import tempfile
 import time
 import timeit
 from pathlib import Path
-from types import SimpleNamespace
 
-from fcstack.cli import print_json
+from pymavlink.dialects.v20 import common as mavlink
+
+from fcstack.app.fly import fly
+from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
-from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
-from fcstack.link.transport import open_link
-from fcstack.params import load_gains, load_scenario, load_vehicle
-from fcstack.runtime.loop import percentile
-from fcstack.sim import run_scenario, wire_sample
+from fcstack.core.stats import percentile
+from fcstack.core.types import NavSample
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
+from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+from fcstack.sim.run import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
-from fcstack.types import NavSample
+from fcstack.transport import open_link
 from sitl.world import World
 
 
@@ -82,8 +85,6 @@ def bench_codec(n: int) -> dict:
 
 def bench_codec_vs_pymavlink(n: int) -> dict:
     """Our codec against plain pymavlink on the same messages, in the same run (ratios hold across machines)."""
-    from pymavlink.dialects.v20 import common as mavlink
-
     act = [110.5, 220.25, 330.0, 999.9]
     codec, mav = MavlinkCodec(*COMPANION), mavlink.MAVLink(None, *COMPANION)
     tx = MavlinkCodec(*BOARD)
@@ -105,8 +106,6 @@ def bench_codec_vs_pymavlink(n: int) -> dict:
 
 def bench_log_write(n: int) -> dict:
     """What a log record costs the control loop's thread (the writer thread does the encoding)."""
-    from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
-
     nav = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
     with tempfile.TemporaryDirectory() as tmp:
         w = FlightLogWriter(Path(tmp) / "cost.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0)
@@ -119,10 +118,8 @@ def bench_log_write(n: int) -> dict:
     return {k: round(v, 3) for k, v in out.items()}
 
 
-def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, log: Path | None) -> dict:
+def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) -> dict:
     """A real SITL process and the companion loop in this process, over UDP loopback."""
-    from fcstack.runtime.flight import fly
-
     ready = Path(tempfile.mkdtemp()) / "ready"
     cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", scenario,
            "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready)]
@@ -138,15 +135,14 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
         vehicle, gains = load_vehicle(), load_gains()
         sc = load_scenario(scenario)
         ctrl = TlcController(vehicle, gains, sc.control_hz)
-        args = SimpleNamespace(lockstep=None, wait=20.0, connect="udpout:" + ready.read_text().strip(),
-                               no_log=log is None, log=str(log) if log else None)
-        link = open_link(args.connect)
+        connect = "udpout:" + ready.read_text().strip()
+        link = open_link(connect)
         t_start = time.monotonic()
-        out = fly(link, ctrl, make_reference(load_scenario(scenario).trajectory) if trajectory == "scenario"
-                  else make_reference(sc.trajectory), duration_s, vehicle, args, None,
+        out = fly(link, ctrl, make_reference(sc.trajectory), duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
-                   "attitude_law": "quaternion", "trajectory": sc.trajectory.kind})
+                   "attitude_law": "quaternion", "trajectory": sc.trajectory.kind},
+                  connect=connect, lockstep=None, wait_s=20.0, log=str(log) if log else None, no_log=log is None)
         # Wall time of the flight itself: from the arm to the end, not the start-up before it.
         ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
         out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
@@ -160,8 +156,8 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
 def bench_loop(duration_s: float, rt_duration_s: float) -> dict:
     res = {}
     with tempfile.TemporaryDirectory() as tmp:
-        plain = _flight(True, "case-b", "scenario", duration_s, None)
-        logged = _flight(True, "case-b", "scenario", duration_s, Path(tmp) / "bench.mcap")
+        plain = _flight(True, "case-b", duration_s, None)
+        logged = _flight(True, "case-b", duration_s, Path(tmp) / "bench.mcap")
         size = (Path(tmp) / "bench.mcap").stat().st_size
     res["lockstep"] = {
         "sim_s": plain["sim_time_s"], "wall_s": round(plain["wall_s"], 3),
@@ -181,7 +177,7 @@ def bench_loop(duration_s: float, rt_duration_s: float) -> dict:
         "real_time_factor_ratio": round(res["lockstep_logged"]["real_time_factor"] /
                                         res["lockstep"]["real_time_factor"], 3),
     }
-    rt = _flight(False, "hover", "scenario", rt_duration_s, None)
+    rt = _flight(False, "hover", rt_duration_s, None)
     res["real_time"] = {"sim_s": rt["sim_time_s"], "latency_us": rt["latency_us"],
                         "period_jitter_us": rt.get("period_jitter_us"), "ok": rt["ok"]}
     return res
@@ -201,8 +197,8 @@ def machine() -> dict:
             "cpus": os.cpu_count()}
 
 
-def cmd_bench(args) -> int:
-    quick = args.quick
+def run_bench(quick: bool = False) -> dict:
+    """Every figure, measured in this one run."""
     out = {"machine": machine()}
     out.update(bench_controller(2000 if quick else 10000))
     out.update(bench_codec(2000 if quick else 20000))
@@ -217,9 +213,4 @@ def cmd_bench(args) -> int:
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
     }
-    if args.json:
-        print_json(out)
-    else:
-        for k, v in out.items():
-            print(f"{k}: {v}")
-    return 0
+    return out

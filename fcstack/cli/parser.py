@@ -1,12 +1,49 @@
-"""``fcstack sitl``, ``fly``, ``demo``, ``bench`` and the log commands: argument parsing and wiring."""
+"""The ``fcstack`` argument parser: every subcommand, its options and their help."""
 
 from __future__ import annotations
 
+import argparse
 
-DEFAULT_PORT = 14560
+from fcstack import __version__
+from fcstack.app.fly import DEFAULT_PORT
+from fcstack.config import SCENARIO_NAMES
+from fcstack.core.wire import SERIAL_BAUD
 
 
-def add_parsers(sub, add_config, add_log) -> None:
+def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
+    p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
+    p.add_argument("--gains", metavar="FILE", help="gains TOML (default: the paper's Tables 1 and 2)")
+    if scenario:
+        p.add_argument("--scenario", metavar="NAME|FILE",
+                       help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file")
+
+
+def _add_log(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--log", metavar="FILE", help="MCAP flight log to write (default: ./flights/<time>-<kind>.mcap)")
+    g.add_argument("--no-log", action="store_true", help="write no flight log")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="fcstack",
+        description="Quadrotor companion flight-control stack: quaternion trajectory linearization control "
+        "over MAVLink, with a bundled SITL plant, a board emulator and MCAP flight logs.",
+    )
+    ap.add_argument("--version", action="version", version=f"fcstack {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("case", help="run the paper's simulation case A, B or C in-process",
+                       description="Run one of the paper's simulation cases in-process (no network). "
+                       "A: attitude tracking at pitch ~90 deg, quaternion vs Euler baseline. B: the 10.6 m "
+                       "spiral with delays and disturbance pulses. C: case B with the improved and the "
+                       "traditional structure.")
+    p.add_argument("case", choices=("A", "B", "C", "a", "b", "c"), help="which case")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("--plots", metavar="DIR", help="write the paper's figures for the case as PNG into DIR")
+    _add_config(p)
+    _add_log(p)
+
     p = sub.add_parser("sitl", help="run the bundled plant as a MAVLink board/SITL",
                        description="The bundled quadrotor plant, playing the flight-controller board and the "
                        "navigation unit over MAVLink (PROTOCOL.md). It streams navigation samples, applies motor "
@@ -20,8 +57,8 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
-    add_config(p)
-    add_log(p)
+    _add_config(p)
+    _add_log(p)
 
     p = sub.add_parser("fly", help="fly a trajectory with the TLC controller over MAVLink",
                        description="The companion stack: heartbeats, arms, runs the TLC cascade on each "
@@ -47,8 +84,8 @@ def add_parsers(sub, add_config, add_log) -> None:
                    help="how long to wait for the board's heartbeat before giving up (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
-    add_config(p, scenario=False)
-    add_log(p)
+    _add_config(p, scenario=False)
+    _add_log(p)
 
     p = sub.add_parser("demo", help="the main job: a Case B spiral flown over MAVLink against the SITL",
                        description="Starts `fcstack sitl` in lockstep on a free loopback port, flies the Case B "
@@ -61,9 +98,37 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
-    from firmware_bridge.emulator import add_parser as add_board_parser
+    p = sub.add_parser("board", help="board emulator on a pty or serial port",
+                       description="The bundled plant as a flight-controller board on a serial line: a new "
+                       "pseudo-terminal (default) or a real port. Both directions go through a model of a UART "
+                       "at the baud rate (bytes queue beyond baud/10 bytes per second) with optional bit errors, "
+                       "byte drops and stalls. Connect with `fcstack fly --connect DEVICE,BAUD`.")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true",
+                       help="open a new pseudo-terminal and print its device path (the default)")
+    where.add_argument("--port", metavar="DEVICE", help="serve a real serial port instead (the hardware paces)")
+    p.add_argument("--baud", type=int, default=SERIAL_BAUD, help="line rate, 8N1 (default: %(default)s)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="advance the physics only when the answer to each sample arrives")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated seconds to run (default: the scenario's)")
+    p.add_argument("--bit-error-rate", type=float, default=0.0, metavar="X",
+                   help="probability that each bit is flipped, both directions (default: 0)")
+    p.add_argument("--drop-rate", type=float, default=0.0, metavar="X",
+                   help="probability that each byte is lost, both directions (default: 0)")
+    p.add_argument("--stall-ms", type=float, default=0.0, metavar="MS",
+                   help="hold both lines for MS at every --stall-every (default: 0, no stalls)")
+    p.add_argument("--stall-every", type=float, default=1.0, metavar="S",
+                   help="wall-clock interval between stalls (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the fault draws (default: 0)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
+    p.add_argument("--ready-file", metavar="FILE", help="write the device path here once serving")
+    p.add_argument("--capture-rx", metavar="FILE",
+                   help="write the bytes that reached the board (after the line's faults) as `T_MS HEX` lines, "
+                   "the input format of the C reference")
+    _add_config(p)
+    _add_log(p)
 
-    add_board_parser(sub, add_config, add_log)
 
     p = sub.add_parser("log", help="inspect a flight log", description="Inspect an MCAP flight log.")
     lsub = p.add_subparsers(dest="log_command", metavar="ACTION", required=True)
@@ -96,24 +161,4 @@ def add_parsers(sub, add_config, add_log) -> None:
                        "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
-
-
-def dispatch(args) -> int:
-    from fcstack.runtime import flight
-
-    handler = {"sitl": flight.cmd_sitl, "fly": flight.cmd_fly, "demo": flight.cmd_demo}.get(args.command)
-    if handler is not None:
-        return handler(args)
-    if args.command == "board":
-        from firmware_bridge.emulator import cmd_board
-
-        return cmd_board(args)
-    if args.command in ("log", "replay", "plot"):
-        from fcstack.runtime import logcmds
-
-        return {"log": logcmds.cmd_log, "replay": logcmds.cmd_replay, "plot": logcmds.cmd_plot}[args.command](args)
-    if args.command == "bench":
-        from fcstack.bench import cmd_bench
-
-        return cmd_bench(args)
-    raise SystemExit(f"unknown command {args.command}")
+    return ap

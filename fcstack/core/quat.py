@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from fcstack.types import Quat, Vec3
+from fcstack.core.types import Quat, Vec3
 
 Mat3 = tuple[Vec3, Vec3, Vec3]
 

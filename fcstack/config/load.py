@@ -1,262 +1,26 @@
-"""Vehicle, gains and scenario files: TOML in, frozen dataclasses out, validated once.
+"""Vehicle, gains, trajectory and scenario files: TOML in, frozen dataclasses out, validated once.
 
-Every error is a ``ConfigError`` whose message names the file and the key, so the CLI can print it on
-one line and exit with status 2.
+Every error is a ``ConfigError`` whose message names the file and the key, so the command line can print
+it on one line and exit with status 2.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from fcstack.types import Vec3
+from fcstack.config.table import ConfigError, Table, read_toml
+from fcstack.core.params import Gains, LoopGains, Noise, Pulse, Scenario, Trajectory, Vehicle
 
 SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean")
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
 
 
-class ConfigError(ValueError):
-    """A parameter file is missing, unreadable or holds a bad value."""
-
-
-@dataclass(frozen=True, slots=True)
-class Vehicle:
-    name: str
-    mass_kg: float
-    gravity_m_s2: float
-    jxx: float
-    jyy: float
-    jzz: float
-    jxz: float
-    kt: float  # N/(rad/s)^2
-    kd: float  # N m/(rad/s)^2
-    diagonal_m: float
-    rotor_inertia_kg_m2: float
-    omega_max_rad_s: float
-    motor_zeta: float
-    motor_wn_rad_s: float
-    cdv: float  # N s^2/m^2
-    source_text: str = field(default="", repr=False, compare=False)
-
-    @property
-    def hover_omega_rad_s(self) -> float:
-        return math.sqrt(self.mass_kg * self.gravity_m_s2 / (4.0 * self.kt))
-
-
-@dataclass(frozen=True, slots=True)
-class LoopGains:
-    """Bandwidth and damping per channel of one sub-loop (eq. 34)."""
-
-    wn_rad_s: Vec3
-    zeta: Vec3
-
-    @property
-    def alpha1(self) -> Vec3:
-        w = self.wn_rad_s
-        return (w[0] * w[0], w[1] * w[1], w[2] * w[2])
-
-    @property
-    def alpha2(self) -> Vec3:
-        w, z = self.wn_rad_s, self.zeta
-        return (2.0 * z[0] * w[0], 2.0 * z[1] * w[1], 2.0 * z[2] * w[2])
-
-
-@dataclass(frozen=True, slots=True)
-class Gains:
-    structure: str  # "improved" | "traditional"
-    position_outer: LoopGains
-    position_inner: LoopGains
-    attitude_outer: LoopGains
-    attitude_inner: LoopGains
-    diff_position_wn: float
-    diff_velocity_wn: float
-    diff_quaternion_wn: float
-    diff_rate_wn: float
-    diff_zeta: float
-    heading_min_speed_m_s: float
-    analytic_reference_derivatives: bool
-    attitude_gains_body_axes: bool = True
-    name: str = "gains"
-    source_text: str = field(default="", repr=False, compare=False)
-
-
-@dataclass(frozen=True, slots=True)
-class Pulse:
-    kind: str  # "force_earth" (N, NED) | "moment_body" (N m, FRD)
-    value: Vec3
-    start_s: float
-    duration_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class Noise:
-    """First-order Gauss-Markov navigation errors; sigmas default to the paper's section 4.2 accuracies."""
-
-    enabled: bool = False
-    seed: int = 0
-    horizontal_m: float = 2.0
-    vertical_m: float = 0.8
-    velocity_m_s: float = 0.1
-    roll_pitch_rad: float = math.radians(0.5)
-    yaw_rad: float = math.radians(1.0)
-    rate_rad_s: float = 0.005
-    position_tau_s: float = 30.0
-    velocity_tau_s: float = 2.0
-    attitude_tau_s: float = 10.0
-    rate_tau_s: float = 0.0  # 0: white
-
-
-@dataclass(frozen=True, slots=True)
-class Trajectory:
-    kind: str
-    params: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True, slots=True)
-class Scenario:
-    name: str
-    description: str
-    duration_s: float
-    mode: str  # "position" | "attitude"
-    trajectory: Trajectory
-    control_hz: int
-    physics_hz: int
-    init_pos_ned_m: Vec3
-    init_vel_ned_m_s: Vec3
-    init_euler_rad: Vec3
-    init_omega_body_rad_s: Vec3
-    init_motors: str  # "hover" | "thrust" | "zero"
-    delay_position_s: float
-    delay_velocity_s: float
-    delay_attitude_s: float
-    delay_rate_s: float
-    pulses: tuple[Pulse, ...]
-    noise: Noise
-    structure: str | None
-    source_text: str = field(default="", repr=False, compare=False)
-
-    @property
-    def control_period_s(self) -> float:
-        return 1.0 / self.control_hz
-
-    @property
-    def substeps(self) -> int:
-        return self.physics_hz // self.control_hz
-
-
-# --- reading -----------------------------------------------------------------------------------------
-
-
-class _Table:
-    """A TOML table that remembers which keys were read, so unknown ones can be reported."""
-
-    def __init__(self, data: dict[str, Any], where: str, path: str):
-        self.data, self.where, self.path, self.used = data, where, path, set()
-
-    def _name(self, key: str) -> str:
-        return f"{self.where}.{key}" if self.where else key
-
-    def err(self, key: str, msg: str) -> ConfigError:
-        return ConfigError(f"{self.path}: {self._name(key)}: {msg}")
-
-    def get(self, key: str, default: Any = ...) -> Any:
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise ConfigError(f"{self.path}: missing key {self._name(key)}")
-            return default
-        return self.data[key]
-
-    def number(self, key: str, default: Any = ..., positive=False, nonneg=False) -> float:
-        v = self.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise self.err(key, f"expected a number, got {v!r}")
-        v = float(v)
-        if not math.isfinite(v):
-            raise self.err(key, "must be finite")
-        if positive and v <= 0.0:
-            raise self.err(key, f"must be > 0, got {v:g}")
-        if nonneg and v < 0.0:
-            raise self.err(key, f"must be >= 0, got {v:g}")
-        return v
-
-    def integer(self, key: str, default: Any = ..., positive=False) -> int:
-        v = self.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.err(key, f"expected a whole number, got {v!r}")
-        if positive and v <= 0:
-            raise self.err(key, f"must be > 0, got {v}")
-        return v
-
-    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
-        v = self.get(key, default)
-        if not isinstance(v, str):
-            raise self.err(key, f"expected a string, got {v!r}")
-        if choices is not None and v not in choices:
-            raise self.err(key, f"must be one of {', '.join(choices)}; got {v!r}")
-        return v
-
-    def boolean(self, key: str, default: Any = ...) -> bool:
-        v = self.get(key, default)
-        if not isinstance(v, bool):
-            raise self.err(key, f"expected true or false, got {v!r}")
-        return v
-
-    def vec3(self, key: str, default: Any = ..., positive=False) -> Vec3:
-        v = self.get(key, default)
-        if not isinstance(v, list | tuple) or len(v) != 3:
-            raise self.err(key, f"expected a list of 3 numbers, got {v!r}")
-        out = []
-        for x in v:
-            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-                raise self.err(key, f"expected a list of 3 finite numbers, got {v!r}")
-            if positive and x <= 0:
-                raise self.err(key, f"every entry must be > 0, got {v!r}")
-            out.append(float(x))
-        return (out[0], out[1], out[2])
-
-    def table(self, key: str, optional=False) -> _Table:
-        v = self.get(key, {} if optional else ...)
-        if not isinstance(v, dict):
-            raise self.err(key, "expected a table")
-        return _Table(v, self._name(key), self.path)
-
-    def done(self) -> None:
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            raise ConfigError(f"{self.path}: unknown key {self._name(extra[0])}")
-
-
-def _read(path: str | Path | None, default_name: str, text: str | None = None,
-          label: str = "") -> tuple[dict[str, Any], str, str]:
-    if text is not None:
-        label = label or "<text>"
-    elif path is None:
-        text = resources.files("fcstack.data").joinpath(default_name).read_text()
-        label = f"<built-in {default_name}>"
-    else:
-        p = Path(path)
-        try:
-            text = p.read_text()
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: no such file") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise ConfigError(f"{p}: cannot read: {e}") from None
-        label = str(p)
-    try:
-        return tomllib.loads(text), text, label
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{label}: not valid TOML: {e}") from None
-
-
 def load_vehicle(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Vehicle:
     """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
-    data, text, label = _read(path, "vehicle.toml", text, label)
-    top = _Table(data, "", label)
+    data, text, label = read_toml(path, "vehicle.toml", text, label)
+    top = Table(data, "", label)
     inertia, rotor, drag = top.table("inertia_kg_m2"), top.table("rotor"), top.table("drag")
     v = Vehicle(
         name=top.string("name", "vehicle"),
@@ -285,7 +49,7 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     return v
 
 
-def _loop(t: _Table, key: str) -> LoopGains:
+def _loop(t: Table, key: str) -> LoopGains:
     sub = t.table(key)
     g = LoopGains(wn_rad_s=sub.vec3("wn_rad_s", positive=True), zeta=sub.vec3("zeta", positive=True))
     sub.done()
@@ -294,8 +58,8 @@ def _loop(t: _Table, key: str) -> LoopGains:
 
 def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Gains:
     """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
-    data, text, label = _read(path, "gains.toml", text, label)
-    top = _Table(data, "", label)
+    data, text, label = read_toml(path, "gains.toml", text, label)
+    top = Table(data, "", label)
     pos, att = top.table("position"), top.table("attitude")
     diff, opt = top.table("differentiator"), top.table("options", optional=True)
     g = Gains(
@@ -332,7 +96,7 @@ _TRAJ_KEYS = {
 }
 
 
-def parse_trajectory(t: _Table) -> Trajectory:
+def parse_trajectory(t: Table) -> Trajectory:
     kind = t.string("kind", choices=TRAJECTORY_KINDS)
     params: dict[str, Any] = {}
     for key, default in _TRAJ_KEYS[kind].items():
@@ -348,8 +112,8 @@ def load_trajectory(name_or_path: str) -> Trajectory:
     """A trajectory by name (``hover``, ``spiral``) or from a TOML file with a [trajectory] table."""
     if name_or_path in ("hover", "spiral"):
         return Trajectory(kind=name_or_path, params=dict(_default_params(name_or_path)))
-    data, _, label = _read(name_or_path, "")
-    top = _Table(data, "", label)
+    data, _, label = read_toml(name_or_path, "")
+    top = Table(data, "", label)
     tr = parse_trajectory(top.table("trajectory"))
     top.done()
     return tr
@@ -363,14 +127,14 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     """A scenario by name (see SCENARIO_NAMES) or from a file; the default is ``hover``."""
     name_or_path = "hover" if name_or_path is None else str(name_or_path)
     if name_or_path in SCENARIO_NAMES:
-        data, text, label = _read(None, f"scenarios/{name_or_path}.toml")
+        data, text, label = read_toml(None, f"scenarios/{name_or_path}.toml")
     elif name_or_path.endswith(".toml") or Path(name_or_path).exists():
-        data, text, label = _read(name_or_path, "")
+        data, text, label = read_toml(name_or_path, "")
     else:
         raise ConfigError(
             f"unknown scenario {name_or_path!r}: use one of {', '.join(SCENARIO_NAMES)} or a .toml file"
         )
-    top = _Table(data, "", label)
+    top = Table(data, "", label)
     rates = top.table("rates", optional=True)
     init = top.table("initial", optional=True)
     delays = top.table("delays_s", optional=True)
@@ -401,7 +165,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         raise top.err("pulse", "expected an array of tables [[pulse]]")
     pulses = []
     for i, p in enumerate(pulses_raw):
-        pt = _Table(p, f"pulse[{i}]", label)
+        pt = Table(p, f"pulse[{i}]", label)
         pulses.append(
             Pulse(
                 kind=pt.string("kind", choices=("force_earth", "moment_body")),

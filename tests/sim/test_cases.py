@@ -4,9 +4,10 @@ import math
 
 import pytest
 
-from fcstack.cases import run_case
-from fcstack.params import load_gains, load_scenario, load_vehicle
-from fcstack.sim import case_a_metrics, case_b_metrics, run_scenario
+from fcstack.config import load_gains, load_scenario, load_vehicle
+from fcstack.sim.cases import CASE_SCENARIOS, run_case
+from fcstack.sim.metrics import case_a_metrics, case_b_metrics
+from fcstack.sim.run import run_scenario
 
 
 @pytest.fixture(scope="module")
@@ -15,7 +16,7 @@ def vg():
 
 
 def test_case_a_quaternion_tracks_through_90_deg_and_euler_baseline_diverges(vg):
-    summary, runs = run_case("A", *vg)
+    summary, runs = run_case("A", *vg, load_scenario(CASE_SCENARIOS["A"]))
     q, e = summary["quaternion"], summary["euler"]
     assert q["xi_final"] < 1e-3
     assert q["xi_max_10_20"] < 1e-2
@@ -39,7 +40,7 @@ def test_euler_baseline_tracks_away_from_the_singularity(vg, tmp_path):
 
 @pytest.mark.long
 def test_case_b_bounds(vg):
-    summary, _ = run_case("B", *vg)
+    summary, _ = run_case("B", *vg, load_scenario(CASE_SCENARIOS["B"]))
     assert not summary["diverged"]
     assert summary["pos_err_rms_m"] < 1.5
     assert summary["pos_err_max_m"] < 3.0
@@ -59,7 +60,7 @@ def test_case_b_without_delays_and_disturbances(vg):
 
 @pytest.mark.long
 def test_case_c_improved_beats_traditional(vg):
-    summary, _ = run_case("C", *vg)
+    summary, _ = run_case("C", *vg, load_scenario(CASE_SCENARIOS["C"]))
     imp, trad = summary["improved"], summary["traditional"]
     assert not imp["diverged"] and not trad["diverged"]
     assert imp["pos_err_rms_m"] < trad["pos_err_rms_m"]

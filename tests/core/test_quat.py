@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from fcstack.quat import (
+from fcstack.core.quat import (
     attitude_error_xi,
     euler_from_quat,
     kinematics,

@@ -1,0 +1,138 @@
+"""``fcstack fly``: the companion stack flying one trajectory over MAVLink (arm, fly, disarm, summary)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import time
+from dataclasses import dataclass
+
+from fcstack.app.common import Progress, no_progress, open_flight_log, open_transport, signing_from_file
+from fcstack.config import load_gains, load_trajectory, load_vehicle
+from fcstack.control.tlc import TlcController
+from fcstack.core.controller import Controller
+from fcstack.core.errors import InputError
+from fcstack.core.params import Vehicle
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
+from fcstack.link.signing import MavlinkSigning
+from fcstack.runtime.companion import Companion
+from fcstack.runtime.loop import LoopStats, run, timing_summary
+from fcstack.runtime.record import Recorder
+from fcstack.trajectory import make_reference
+from fcstack.transport import LinkClosed, LinkError, Transport
+from firmware_bridge.contract import BudgetError
+from firmware_bridge.serial_budget import serial_link_budget
+
+DEFAULT_PORT = 14560
+LOCKSTEP_SPIN_S = 0.002  # see runtime.loop.run
+STATUS_EVERY_S = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class FlyOptions:
+    connect: str = f"udpout:127.0.0.1:{DEFAULT_PORT}"
+    trajectory: str = "hover"  # hover | spiral | a TOML file
+    duration_s: float | None = None  # None: 100 s for the spiral, 20 s otherwise
+    rate_hz: int = 250
+    structure: str | None = None  # None: the gains file's
+    lockstep: bool | None = None  # None: as the board's heartbeat says
+    wait_s: float = 60.0
+    signing_key: str | None = None
+    vehicle: str | None = None
+    gains: str | None = None
+    log: str | None = None
+    no_log: bool = False
+
+
+def run_fly(opts: FlyOptions, progress: Progress = no_progress) -> dict:
+    """Everything ``fcstack fly`` does but printing the summary, which it returns."""
+    vehicle, gains = load_vehicle(opts.vehicle), load_gains(opts.gains)
+    trajectory = load_trajectory(opts.trajectory)
+    if trajectory.kind == "pitch-sine":
+        raise InputError("--trajectory: pitch-sine is attitude-only; fly needs a position trajectory")
+    if opts.rate_hz <= 0 or 1000 % opts.rate_hz:
+        raise InputError(f"--rate {opts.rate_hz}: the control period must be a whole number of milliseconds")
+    duration = opts.duration_s if opts.duration_s is not None else (100.0 if trajectory.kind == "spiral" else 20.0)
+    if not duration > 0:
+        raise InputError("--duration must be > 0")
+    signing = signing_from_file(opts.signing_key)
+    try:
+        budget = serial_link_budget(opts.connect, opts.rate_hz, signing is not None)
+    except BudgetError as e:
+        raise InputError(f"--connect {opts.connect} at --rate {opts.rate_hz} Hz: {e}") from None
+    except LinkError as e:
+        raise InputError(str(e)) from None
+    controller = TlcController(vehicle, gains, opts.rate_hz, "position", structure=opts.structure)
+    link = open_transport(opts.connect)
+    if budget is not None:
+        progress(f"serial link budget: {budget.summary()}")
+    return fly(link, controller, make_reference(trajectory), duration, vehicle, signing,
+               {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
+               {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
+                "control_hz": opts.rate_hz, "structure": controller.structure, "mode": "position",
+                "attitude_law": "quaternion", "duration_s": duration},
+               connect=opts.connect, lockstep=opts.lockstep, wait_s=opts.wait_s, log=opts.log,
+               no_log=opts.no_log, progress=progress)
+
+
+def fly(link: Transport, controller: Controller, reference, duration_s: float, vehicle: Vehicle,
+        signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
+        wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress) -> dict:
+    """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link."""
+    codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD)
+    comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
+                     lockstep=lockstep)
+    stats = LoopStats()
+    writer = rec = None
+    t_start = time.monotonic()
+    next_status = t_start + STATUS_EVERY_S
+    try:
+        # Phase 1: wait for the board, with a visible status line.
+        while not comp.board_seen and not comp.done:
+            now = time.monotonic()
+            comp.poll(now)
+            for d in comp.outbox:
+                link.send(d)
+            comp.outbox.clear()
+            data = link.recv(0.1)
+            if data:
+                comp.receive(data, time.monotonic())
+            now = time.monotonic()
+            if not comp.board_seen and now >= next_status:
+                progress(f"waiting for the board's heartbeat on {connect} ({now - t_start:.0f} s)")
+                next_status = now + STATUS_EVERY_S
+            if not comp.board_seen and now - t_start > wait_s:
+                comp.fail(now, f"no board heartbeat on {connect} within {wait_s:g} s")
+        if not comp.done:
+            progress(f"board found ({'lockstep' if comp.lockstep else 'real time'}); arming")
+            # The log is opened once the mode is known: its time base depends on it.
+            writer = open_flight_log(log, no_log, "fly", config, attachments, comp.lockstep)
+            if writer is not None:
+                rec = Recorder(writer, comp.lockstep, controller)
+                comp.tap = rec
+            run(link, comp, raw_tap=rec.raw if rec else None, stats=stats,
+                spin_s=LOCKSTEP_SPIN_S if comp.lockstep else 0.0)
+    except KeyboardInterrupt:
+        comp.abort(time.monotonic(), "interrupted")
+        _drain(link, comp)
+    except LinkClosed as e:
+        comp.fail(time.monotonic(), f"link lost: {e}: treated as navigation loss")
+    finally:
+        link.close()
+        if rec is not None:
+            rec.link(time.monotonic(), comp.codec.counters.as_dict())
+        if writer is not None:
+            writer.close()
+    out = comp.summary()
+    out.update(timing_summary(stats, None if comp.lockstep else controller.dt))
+    if writer is not None:
+        out["log"] = str(writer.path)
+    return out
+
+
+def _drain(link: Transport, comp: Companion) -> None:
+    with contextlib.suppress(LinkError, OSError):  # best effort on the way out
+        for d in comp.outbox:
+            link.send(d)
+    comp.outbox.clear()

@@ -1,0 +1,32 @@
+"""``fcstack log info``, ``fcstack replay`` and ``fcstack plot``: what a log holds, replaying it, drawing it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fcstack import plots
+from fcstack.core.errors import InputError
+from fcstack.logs import LogError, log_info
+from fcstack.logtrace import trace_from_log
+from fcstack.replay import replay
+
+
+def info(path: str) -> dict:
+    return log_info(path)
+
+
+def replay_log(path: str, gains: str | None = None, structure: str | None = None, out: str | None = None) -> dict:
+    if out and Path(out).exists():
+        raise InputError(f"--out {out}: file exists; a flight log is never overwritten")
+    return replay(path, gains, structure, out)
+
+
+def plot_log(path, outdir) -> list[Path]:
+    """The flight figure set and a one-page summary from a log; the files written."""
+    trace, measured, run = trace_from_log(path)
+    if not trace.t:
+        raise LogError(f"{path}: the log holds no navigation samples to plot")
+    files = plots.plot_flight(trace, outdir, measured_rpm=measured)
+    metrics = {"samples": len(trace.t), "duration_s": round(trace.t[-1] - trace.t[0], 3), **run}
+    files.append(plots.summary_png(trace, outdir, Path(path).name, metrics, measured_rpm=measured))
+    return files

@@ -1,0 +1,89 @@
+"""``fcstack sitl``: the bundled plant as the board and navigation unit, served over UDP or TCP."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from fcstack.app.common import (
+    Progress,
+    no_progress,
+    open_flight_log,
+    open_transport,
+    signing_from_file,
+    truth_grader,
+)
+from fcstack.app.fly import DEFAULT_PORT, LOCKSTEP_SPIN_S
+from fcstack.config import load_scenario, load_vehicle
+from fcstack.core.errors import InputError
+from fcstack.core.taps import NO_TAP, FanOut
+from fcstack.core.wire import BOARD, COMPANION
+from fcstack.link.codec import MavlinkCodec
+from fcstack.runtime.loop import run
+from fcstack.runtime.record import Recorder
+from fcstack.transport import LinkClosed, UdpTransport
+from sitl.board import BoardCore
+
+REAL_TIME_WAKE_EARLY_S = 0.0005
+
+
+@dataclass(frozen=True, slots=True)
+class SitlOptions:
+    listen: str = f"udpin:127.0.0.1:{DEFAULT_PORT}"
+    lockstep: bool = False
+    duration_s: float | None = None  # None: the scenario's
+    signing_key: str | None = None
+    ready_file: str | None = None  # the bound address is written here once listening
+    vehicle: str | None = None
+    scenario: str | None = None
+    log: str | None = None
+    no_log: bool = False
+
+
+def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
+    """Serve the plant until the run ends; its summary."""
+    vehicle, scenario = load_vehicle(opts.vehicle), load_scenario(opts.scenario)
+    if opts.duration_s is not None and not opts.duration_s > 0:
+        raise InputError("--duration must be > 0")
+    signing = signing_from_file(opts.signing_key)
+    link = open_transport(opts.listen)
+    try:
+        writer = open_flight_log(opts.log, opts.no_log, "sitl",
+                                 {"scenario": scenario.name, "lockstep": opts.lockstep,
+                                  "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
+                                 {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text},
+                                 opts.lockstep)
+    except BaseException:
+        link.close()
+        raise
+    rec = Recorder(writer, opts.lockstep) if writer is not None else None
+    grader = truth_grader(scenario)
+    tap = FanOut(*(t for t in (rec, grader) if t is not None)) if rec or grader else NO_TAP
+    board = BoardCore(vehicle, scenario, opts.lockstep, time.monotonic(), opts.duration_s,
+                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=tap)
+    addr = link.local_address if isinstance(link, UdpTransport) else None
+    where = f"{addr[0]}:{addr[1]}" if addr else opts.listen
+    try:
+        if opts.ready_file:
+            Path(opts.ready_file).write_text(f"{where}\n")
+        progress(f"scenario {scenario.name}, {'lockstep' if opts.lockstep else 'real time'}, listening on {where}")
+        run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if opts.lockstep else 0.0,
+            wake_early_s=0.0 if opts.lockstep else REAL_TIME_WAKE_EARLY_S)
+    except KeyboardInterrupt:
+        board.finish(time.monotonic(), True, "interrupted")
+    except LinkClosed as e:
+        board.finish(time.monotonic(), True, f"link closed: {e}")
+    finally:
+        link.close()
+        if writer is not None:
+            writer.close()
+    summary = board.summary()
+    if grader is not None and grader.summary() is not None:
+        summary["truth"] = grader.summary()
+    # udpin drops datagrams from any address but the companion's before the codec sees them.
+    if isinstance(link, UdpTransport):
+        summary["link"]["dropped_foreign"] = link.dropped_foreign
+    if writer is not None:
+        summary["log"] = str(writer.path)
+    return summary

@@ -1,0 +1,119 @@
+"""One handler a subcommand: the parsed arguments into typed options, the plain function, the printout."""
+
+from __future__ import annotations
+
+import sys
+
+from fcstack.app.bench import run_bench
+from fcstack.app.board import BoardOptions, run_board
+from fcstack.app.case import CaseOptions, run_case_command
+from fcstack.app.demo import DemoOptions, run_demo
+from fcstack.app.fly import FlyOptions, run_fly
+from fcstack.app.logs import info, plot_log, replay_log
+from fcstack.app.sitl import SitlOptions, run_sitl
+from fcstack.cli.output import format_case, format_summary, print_json
+from fcstack.logs import format_info
+from fcstack.replay import format_replay
+
+
+def progress_to_stderr(command: str):
+    def say(text: str) -> None:
+        print(f"fcstack {command}: {text}", file=sys.stderr, flush=True)
+
+    return say
+
+
+def report(summary: dict, as_json: bool, title: str) -> int:
+    """Print a run's summary (one JSON object, or readable text); its exit status."""
+    if as_json:
+        print_json(summary)
+    else:
+        print(format_summary(title, summary))
+    return 0 if summary["ok"] else 1
+
+
+def cmd_case(args) -> int:
+    summary = run_case_command(CaseOptions(args.case, args.plots, args.vehicle, args.gains, args.scenario, args.log,
+                                           args.no_log))
+    if args.json:
+        print_json(summary)
+    else:
+        print(format_case(summary))
+    return 0 if summary["ok"] else 1
+
+
+def cmd_sitl(args) -> int:
+    summary = run_sitl(SitlOptions(args.listen, args.lockstep, args.duration, args.signing_key, args.ready_file,
+                                   args.vehicle, args.scenario, args.log, args.no_log), progress_to_stderr("sitl"))
+    return report(summary, args.json, "fcstack sitl summary")
+
+
+def cmd_fly(args) -> int:
+    summary = run_fly(FlyOptions(args.connect, args.trajectory, args.duration, args.rate, args.structure,
+                                 args.lockstep, args.wait, args.signing_key, args.vehicle, args.gains, args.log,
+                                 args.no_log), progress_to_stderr("fly"))
+    if not summary["ok"]:
+        print(f"fcstack fly: {summary['reason']}", file=sys.stderr)
+    return report(summary, args.json, "fcstack fly summary")
+
+
+def cmd_demo(args) -> int:
+    result = run_demo(DemoOptions(args.out, args.scenario, args.duration, args.real_time, not args.no_plots),
+                      progress_to_stderr("demo"))
+    fly = result["fly"]
+    if not fly["ok"]:
+        print(f"fcstack demo: {fly['reason']}", file=sys.stderr)
+    if args.json:
+        print_json(result)
+    else:
+        print(f"fcstack demo: {result['scenario']} ({result['trajectory']}) over MAVLink ({fly.get('mode')})")
+        print(format_summary("tracking of the true state (from the SITL)", result["tracking"]))
+        print(format_summary("flight (companion)", {k: v for k, v in fly.items() if k != "events"}))
+        print(f"logs and plots in {result['out']}/")
+    return 0 if result["ok"] else 1
+
+
+def cmd_board(args) -> int:
+    summary = run_board(BoardOptions(args.port, args.baud, args.lockstep, args.duration, args.bit_error_rate,
+                                     args.drop_rate, args.stall_ms, args.stall_every, args.seed, args.signing_key,
+                                     args.ready_file, args.capture_rx, args.vehicle, args.scenario, args.log,
+                                     args.no_log), progress_to_stderr("board"))
+    return report(summary, args.json, "fcstack board summary")
+
+
+def cmd_log(args) -> int:
+    d = info(args.file)
+    if args.json:
+        print_json(d)
+    else:
+        print(format_info(d))
+    return 0
+
+
+def cmd_replay(args) -> int:
+    result = replay_log(args.file, args.gains, args.structure, args.out)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_replay(result))
+    return 0
+
+
+def cmd_plot(args) -> int:
+    for f in plot_log(args.file, args.out):
+        print(f)
+    return 0
+
+
+def cmd_bench(args) -> int:
+    out = run_bench(args.quick)
+    if args.json:
+        print_json(out)
+    else:
+        for k, v in out.items():
+            print(format_summary(k, v) if isinstance(v, dict) else f"{k}: {v}")
+    return 0
+
+
+HANDLERS = {"case": cmd_case, "sitl": cmd_sitl, "fly": cmd_fly, "demo": cmd_demo, "board": cmd_board,
+            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench}

@@ -1,0 +1,15 @@
+"""Parameter files (vehicle, gains, trajectory, scenario): TOML in, ``fcstack.core.params`` dataclasses out."""
+
+from fcstack.config.load import (
+    SCENARIO_NAMES,
+    TRAJECTORY_KINDS,
+    load_gains,
+    load_scenario,
+    load_trajectory,
+    load_vehicle,
+    parse_trajectory,
+)
+from fcstack.config.table import ConfigError
+
+__all__ = ["SCENARIO_NAMES", "TRAJECTORY_KINDS", "ConfigError", "load_gains", "load_scenario", "load_trajectory",
+           "load_vehicle", "parse_trajectory"]

@@ -1,0 +1,1 @@
+"""The controller flying the simulated world in-process (no network): the paper's cases and their figures."""

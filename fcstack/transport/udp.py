@@ -1,0 +1,131 @@
+"""UDP: ``udpin`` (bind; the first sender becomes the peer, the rest are dropped and counted) and ``udpout``."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import select
+import socket
+import sys
+import time
+
+from fcstack.transport.base import RECV_SIZE, Transport, os_error, resolve, wait_readable
+from fcstack.transport.errors import LinkClosed, LinkError
+
+_UDP_RCVBUF = 1 << 20  # asked for; the kernel caps it at net.core.rmem_max
+# Linux reports, with each datagram, how many the kernel dropped on a full receive queue (not in
+# Python's socket module by name).
+_SO_RXQ_OVFL = 40 if sys.platform.startswith("linux") else None
+_ANCILLARY_SIZE = socket.CMSG_SPACE(4) if hasattr(socket, "CMSG_SPACE") else 0
+# Transient UDP send failures: the datagram is lost, as UDP may lose it anyway.
+_UDP_SEND_TRANSIENT = (errno.EAGAIN, errno.ENOBUFS, errno.ECONNREFUSED)
+
+
+class UdpTransport(Transport):
+    """One UDP socket. ``lock_to_first_sender``: udpin semantics (the first sender becomes the peer)."""
+
+    def __init__(self, name: str, sock: socket.socket, peer: tuple | None, lock_to_first_sender: bool) -> None:
+        super().__init__(name)
+        self._sock = sock
+        self._peer = peer
+        self._lock = lock_to_first_sender
+        self._poller = select.poll()
+        self._poller.register(sock.fileno(), select.POLLIN)
+        self._wait_fd = sock.fileno()
+        self.dropped_foreign = 0  # datagrams from an address other than the peer (udpin)
+        self.dropped_no_peer = 0  # sends before any peer was known (udpin)
+        self.dropped_send = 0  # datagrams the kernel refused to queue
+        self.dropped_kernel = 0  # datagrams lost on our full receive queue (Linux only, else 0)
+        self._rxq_ovfl = False
+        if _SO_RXQ_OVFL is not None and _ANCILLARY_SIZE:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
+                self._rxq_ovfl = True
+
+    @property
+    def peer(self) -> tuple | None:
+        """Address datagrams are sent to (udpin: ``None`` until the first datagram)."""
+        return self._peer
+
+    @property
+    def local_address(self) -> tuple:
+        return self._sock.getsockname()
+
+    def send(self, data: bytes) -> None:
+        self._check_open()
+        if self._peer is None:
+            self.dropped_no_peer += 1
+            return
+        try:
+            self._sock.sendto(data, self._peer)
+        except OSError as exc:
+            if exc.errno in _UDP_SEND_TRANSIENT:
+                self.dropped_send += 1
+                return
+            raise LinkError(f"{self.name}: send failed: {exc.strerror or exc}") from None
+
+    def _recv(self, timeout_s, deadline) -> bytes:
+        sock = self._sock
+        while True:
+            try:
+                if self._rxq_ovfl:
+                    data, ancillary, _, addr = sock.recvmsg(RECV_SIZE, _ANCILLARY_SIZE)
+                    if ancillary:
+                        # The kernel's running total, stamped on this datagram.
+                        self.dropped_kernel = int.from_bytes(ancillary[0][2][:4], sys.byteorder)
+                else:
+                    data, addr = sock.recvfrom(RECV_SIZE)
+            except BlockingIOError:
+                if not wait_readable(self._poller, timeout_s, deadline, self._wait_fd):
+                    return b""
+                continue
+            except ConnectionRefusedError:
+                continue
+            except OSError as exc:
+                if self._closed:
+                    raise LinkClosed(f"{self.name}: link closed") from None
+                raise LinkError(f"{self.name}: receive failed: {exc.strerror or exc}") from None
+            if self._lock:
+                if self._peer is None:
+                    self._peer = addr
+                elif addr != self._peer:
+                    self.dropped_foreign += 1
+                    if timeout_s is not None and time.monotonic() >= deadline:
+                        return b""
+                    continue
+            return data
+
+    def fileno(self) -> int:
+        self._check_open()
+        return self._sock.fileno()
+
+    def close(self) -> None:
+        if not self._closed:
+            super().close()
+            self._sock.close()
+
+
+def open_udp_in(name: str, host: str, port: int) -> UdpTransport:
+    family, addr = resolve(name, host, port, socket.SOCK_DGRAM, passive=True)
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        # No SO_REUSEADDR: on Linux it would let a second UDP socket share the port silently.
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _UDP_RCVBUF)
+        sock.bind(addr)
+        sock.setblocking(False)
+    except OSError as exc:
+        sock.close()
+        raise os_error(name, exc) from None
+    return UdpTransport(name, sock, None, lock_to_first_sender=True)
+
+
+def open_udp_out(name: str, host: str, port: int) -> UdpTransport:
+    family, addr = resolve(name, host, port, socket.SOCK_DGRAM, passive=False)
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _UDP_RCVBUF)
+        sock.setblocking(False)
+    except OSError as exc:
+        sock.close()
+        raise os_error(name, exc) from None
+    return UdpTransport(name, sock, addr, lock_to_first_sender=False)
