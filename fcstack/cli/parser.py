@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sitl", help="run the bundled plant as a MAVLink board/SITL",
                        description="The bundled quadrotor plant, playing the flight-controller board and the "
-                       "navigation unit over MAVLink (PROTOCOL.md). It streams navigation samples, applies motor "
+                       "navigation unit over MAVLink (docs/PROTOCOL.md). It streams navigation samples, applies motor "
                        "commands, runs its watchdog and prints a summary at the end.")
     p.add_argument("--listen", default=f"udpin:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
                    help="connection to serve (default: %(default)s; port 0 picks a free one)")

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from fcstack import plots
+from fcstack.plots.data import prepare_trace
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.core.quat import euler_from_quat, quat_from_euler
 from fcstack.core.types import MotorCommand
@@ -142,7 +143,7 @@ def test_true_quaternion_drawn_in_the_commanded_hemisphere():
     # Shepperd-style commands keep a >= 0, so they jump sign at yaw 180 deg; the truth flips at random
     q_com = [q if q[0] >= 0 else tuple(-x for x in q) for q in q_com]
     q_true = [tuple(-x for x in q) if i % 3 == 0 else q for i, q in enumerate(q_com)]
-    d = plots._prepare(Trace(t=list(range(50)), q=q_true, q_com=q_com))
+    d = prepare_trace(Trace(t=list(range(50)), q=q_true, q_com=q_com))
     dots_in_time = np.einsum("ij,ij->i", d.q_com[1:], d.q_com[:-1])
     assert (dots_in_time > 0.9).all()
     assert np.allclose(d.q, d.q_com)
