@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from fcstack import plots
-from fcstack.plots.data import prepare_trace
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.core.quat import euler_from_quat, quat_from_euler
 from fcstack.core.types import MotorCommand
+from fcstack.plots.data import prepare_trace
 from fcstack.sim.metrics import case_b_metrics
 from fcstack.sim.run import run_scenario
 from fcstack.sim.trace import Trace
