@@ -119,6 +119,14 @@ class PacedLink:
 
     # --- the transport interface ------------------------------------------------------------------
 
+    datagrams = False  # a serial line is a byte stream
+
+    def bind_sender(self) -> None:
+        """A serial line has one peer: nothing to bind."""
+
+    def release_peer(self) -> None:
+        """A serial line has one peer: nothing to release."""
+
     def send(self, data: bytes) -> None:
         now = self._clock()
         self._tick(now)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import enum
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -36,6 +37,8 @@ from fcstack.core.wire import (
     HEARTBEAT_PERIOD_S,
     LOCKSTEP_NO_PROGRESS_S,
     LOCKSTEP_RESEND_S,
+    ARM_PARAM1,
+    DISARM_PARAM1,
     MAV_CMD_COMPONENT_ARM_DISARM,
 )
 from fcstack.link.codec import MavlinkCodec
@@ -43,6 +46,10 @@ from fcstack.link.command import CommandRejection, validate_motor_command
 from sitl.world import World
 
 _RAD_S_TO_RPM = 30.0 / math.pi
+EVENTS_KEPT = 200  # every record is bounded: a long or noisy run keeps the newest events and counts the rest
+# A disarmed board lets its companion go after this long without a frame from it (three missed heartbeats),
+# so a new companion can connect.
+COMPANION_QUIET_S = 3.0 * HEARTBEAT_PERIOD_S
 
 
 class BoardState(enum.Enum):
@@ -73,7 +80,11 @@ class BoardStats:
     commands_stale: int = 0  # answers to a sample other than the pending one (lockstep) or older (real time)
     commands_disarmed: int = 0  # motor commands while disarmed (ignored)
     late_periods: int = 0  # real time: periods started more than one period late
-    events: list = field(default_factory=list)
+    commands_misaddressed: int = 0  # COMMAND_LONG for another system or component (ignored)
+    commands_bad_param: int = 0  # COMMAND_LONG with a non-finite or out-of-range parameter (denied)
+    companions: int = 0  # companions that completed the handshake
+    events: deque = field(default_factory=lambda: deque(maxlen=EVENTS_KEPT))
+    events_dropped: int = 0  # oldest events let go once EVENTS_KEPT were kept
 
 
 class BoardCore:
@@ -104,6 +115,7 @@ class BoardCore:
         self.stats = BoardStats()
         self.state = BoardState.DISARMED
         self.companion_seen = False
+        self.last_heard_s = now_s
         self.failed = False
         self.reason = ""
         # Until the first command arrives the rotors hold the initial state's speeds (trim for airborne
@@ -134,6 +146,8 @@ class BoardCore:
     # --- helpers ------------------------------------------------------------------------------------
 
     def _event(self, now_s: float, kind: str, text: str) -> None:
+        if len(self.stats.events) == EVENTS_KEPT:
+            self.stats.events_dropped += 1
         self.stats.events.append({"t_wall_s": round(now_s - self.boot_s, 6), "t_sim_s": self.world.t_s,
                                   "kind": kind, "text": text})
         self.tap.event(now_s, kind, text)
@@ -183,8 +197,13 @@ class BoardCore:
 
     # --- inputs -------------------------------------------------------------------------------------
 
+    @property
+    def peer_ok(self) -> bool:
+        return self.companion_seen
+
     def receive(self, data: bytes, now_s: float) -> None:
         for msg in self.codec.feed(data):
+            self.last_heard_s = now_s  # every delivered frame passed the codec's source (and signature) checks
             mid = type(msg).id  # not msg.id: STATUSTEXT, RAW_IMU... have a field named id
             if mid == mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS:
                 self._on_command(msg, now_s)
@@ -194,13 +213,23 @@ class BoardCore:
                 # Over udpin nothing can be sent before the companion's first datagram: answer it at
                 # once rather than at the next 1 Hz heartbeat.
                 self.companion_seen = True
+                self.stats.companions += 1
+                if self.stats.companions > 1:
+                    self._event(now_s, "info", "a new companion connected")
                 self._send(self._heartbeat())
 
     def _on_command_long(self, msg, now_s: float) -> None:
+        if (msg.target_system, msg.target_component) != (self.codec.sysid, self.codec.compid):
+            self.stats.commands_misaddressed += 1
+            return
         if msg.command != MAV_CMD_COMPONENT_ARM_DISARM:
             self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, *COMPANION))
             return
-        arm = msg.param1 >= 0.5
+        if msg.param1 not in (ARM_PARAM1, DISARM_PARAM1):
+            self.stats.commands_bad_param += 1
+            self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_DENIED, *COMPANION))
+            return
+        arm = msg.param1 == ARM_PARAM1
         self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_ACCEPTED, *COMPANION))
         if arm and self.state is BoardState.DISARMED:
             self._go(BoardEvent.ARM)
@@ -269,6 +298,10 @@ class BoardCore:
             self._send(self._heartbeat())
             self.next_hb_s += HEARTBEAT_PERIOD_S * max(1, math.floor((now_s - self.next_hb_s) / HEARTBEAT_PERIOD_S) + 1)
         if not self.armed:
+            if self.companion_seen and now_s - self.last_heard_s >= COMPANION_QUIET_S:
+                self.companion_seen = False
+                self._event(now_s, "info", f"companion quiet for {COMPANION_QUIET_S:g} s while disarmed: "
+                                           "accepting a new one")
             if now_s >= self.next_tick_s:  # frozen initial state, stamped by the wall clock
                 self._send(self._sample_bytes(self._stamp_now(now_s), self.prearm_sample))
                 self.pending_ms = self._stamp_now(now_s)
@@ -327,6 +360,10 @@ class BoardCore:
             "commands_while_disarmed": s.commands_disarmed,
             "late_periods": s.late_periods,
             "link": self.codec.counters.as_dict(),
-            "events": s.events,
+            "commands_misaddressed": s.commands_misaddressed,
+            "commands_bad_param": s.commands_bad_param,
+            "companions": s.companions,
+            "events": list(s.events),
+            "events_dropped": s.events_dropped,
         }
         return out

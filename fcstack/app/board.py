@@ -142,7 +142,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
             capture.rx(now_s, data)
 
     board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration_s,
-                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=FanOut(*taps) if taps else NO_TAP)
+                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=FanOut(*taps) if taps else NO_TAP)
     try:
         if args.ready_file:
             try:

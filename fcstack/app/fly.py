@@ -80,9 +80,9 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
         wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress) -> dict:
     """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link."""
-    codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD)
+    codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD, datagrams=link.datagrams)
     comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
-                     lockstep=lockstep)
+                     lockstep=lockstep, nav_limits=vehicle.nav_limits)
     stats = LoopStats()
     writer = rec = None
     t_start = time.monotonic()

@@ -61,7 +61,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
     grader = truth_grader(scenario)
     tap = FanOut(*(t for t in (rec, grader) if t is not None)) if rec or grader else NO_TAP
     board = BoardCore(vehicle, scenario, opts.lockstep, time.monotonic(), opts.duration_s,
-                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=tap)
+                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=tap)
     addr = link.local_address if isinstance(link, UdpTransport) else None
     where = f"{addr[0]}:{addr[1]}" if addr else opts.listen
     try:

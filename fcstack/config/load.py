@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from fcstack.config.table import ConfigError, Table, read_toml
-from fcstack.core.params import Gains, LoopGains, Noise, Pulse, Scenario, Trajectory, Vehicle
+from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
 
 SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean")
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
@@ -22,6 +22,7 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     data, text, label = read_toml(path, "vehicle.toml", text, label)
     top = Table(data, "", label)
     inertia, rotor, drag = top.table("inertia_kg_m2"), top.table("rotor"), top.table("drag")
+    nav, nav_d = top.table("navigation_limits", optional=True), NavLimits()
     v = Vehicle(
         name=top.string("name", "vehicle"),
         mass_kg=top.number("mass_kg", positive=True),
@@ -38,9 +39,12 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
         motor_zeta=rotor.number("motor_zeta", positive=True),
         motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True),
         cdv=drag.number("cdv_n_s2_m2", nonneg=True),
+        nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True),
+                             velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True),
+                             rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True)),
         source_text=text,
     )
-    for t in (inertia, rotor, drag, top):
+    for t in (inertia, rotor, drag, nav, top):
         t.done()
     if v.jxz * v.jxz >= v.jxx * v.jzz:
         raise ConfigError(f"{label}: inertia_kg_m2: jxz^2 must be < jxx jzz (positive definite)")

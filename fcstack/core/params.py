@@ -12,6 +12,16 @@ from fcstack.core.types import Vec3
 
 
 @dataclass(frozen=True, slots=True)
+class NavLimits:
+    """Plausibility limits of a navigation sample: one outside them is refused (a corrupted or forged frame
+    that passed its CRC), and a stream of them is a navigation loss. Per component, in NED and body axes."""
+
+    position_m: float = 1.0e4
+    velocity_m_s: float = 100.0
+    rate_rad_s: float = 35.0  # 2000 deg/s, a common gyro full scale
+
+
+@dataclass(frozen=True, slots=True)
 class Vehicle:
     name: str
     mass_kg: float
@@ -28,6 +38,7 @@ class Vehicle:
     motor_zeta: float
     motor_wn_rad_s: float
     cdv: float  # N s^2/m^2
+    nav_limits: NavLimits = NavLimits()
     source_text: str = field(default="", repr=False, compare=False)
 
     @property

@@ -46,6 +46,9 @@ class LinkCounters:
     signature_failures: int = 0  # signed, but the HMAC does not match the key
     replayed: int = 0  # genuine signature, but a timestamp not newer than the stream's (or too old)
     unsigned_rejected: int = 0  # unsigned (or MAVLink 1) frame while a key is set
+    signed_unexpected: int = 0  # a frame with the signed flag on a link without a key
+    mavlink1_rejected: int = 0  # a good MAVLink 1 frame on this MAVLink 2 link
+    truncated: int = 0  # datagram links: a frame cut by the end of its datagram (never carried over)
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -131,7 +134,14 @@ class MavlinkCodec:
 
     ``peer``: the (sysid, compid) whose frames are delivered; others are dropped and counted
     (``None`` delivers every source). ``signing``: sign everything sent and demand a genuine
-    signature on everything received.
+    signature on everything received. ``datagrams``: each ``feed`` is one whole datagram (UDP), so a
+    frame never spans two and a partial one at the end is dropped, not carried into the next.
+    ``accept_mavlink1``: deliver MAVLink 1 frames (the contract's links are MAVLink 2 only).
+    ``monitor``: a passive listener without the key (tests, tools): signed frames are delivered unverified.
+
+    A frame whose signature block does not verify (or that claims one on a link without a key) is
+    dropped and parsing resumes right after its CRC, so the 13 bytes it claimed are read again: a
+    forged or cut signed frame never swallows the genuine frame behind it.
     """
 
     def __init__(
@@ -140,6 +150,9 @@ class MavlinkCodec:
         compid: int,
         signing: MavlinkSigning | None = None,
         peer: Peer | None = None,
+        datagrams: bool = False,
+        accept_mavlink1: bool = False,
+        monitor: bool = False,
     ) -> None:
         if not (0 <= sysid <= 255 and 0 <= compid <= 255):
             raise ValueError(f"sysid/compid must be 0..255, got {sysid}/{compid}")
@@ -147,6 +160,9 @@ class MavlinkCodec:
         self.compid = compid
         self.peer = peer
         self.signing = signing
+        self.datagrams = datagrams
+        self.accept_mavlink1 = accept_mavlink1
+        self.monitor = monitor
         self.counters = LinkCounters()
         self._seq = 0
         self._pending = b""
@@ -159,7 +175,8 @@ class MavlinkCodec:
     # ------------------------------------------------------------------ decoding
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[mavlink.MAVLink_message]:
-        """Parse every complete frame in ``data`` (plus what earlier calls left); keep a trailing partial."""
+        """Parse every complete frame in ``data`` (on a stream, plus what earlier calls left, and keep a
+        trailing partial; on datagrams, ``data`` alone)."""
         c = self.counters
         c.bytes_received += len(data)
         if self._pending:
@@ -176,6 +193,7 @@ class MavlinkCodec:
         peer = self.peer
         signing = self.signing
         last_seqs = self._last_seq
+        datagrams = self.datagrams
         while i < n:
             magic = buf[i]
             if magic == _V2:
@@ -193,7 +211,12 @@ class MavlinkCodec:
                 end_crc = i + _V2_HEADER_LEN + mlen
                 end = end_crc + 2 + (SIGNATURE_BLOCK_LEN if iflags else 0)
                 if end > n:
-                    break
+                    if not datagrams:
+                        break
+                    c.truncated += 1
+                    resync = True
+                    i += 1
+                    continue
             elif magic == _V1:
                 if n - i < _V1_HEADER_LEN:
                     break
@@ -209,7 +232,12 @@ class MavlinkCodec:
                 end_crc = i + _V1_HEADER_LEN + mlen
                 end = end_crc + 2
                 if end > n:
-                    break
+                    if not datagrams:
+                        break
+                    c.truncated += 1
+                    resync = True
+                    i += 1
+                    continue
             else:
                 j = _next_magic(buf, i + 1)
                 if not resync:
@@ -235,8 +263,13 @@ class MavlinkCodec:
                 seq = buf[start + 2]
                 src = (buf[start + 3], buf[start + 4])
                 head_len = _V1_HEADER_LEN
+            if magic == _V1 and not self.accept_mavlink1:
+                c.mavlink1_rejected += 1
+                continue
             if peer is not None and src != peer:
                 c.wrong_source += 1
+                if iflags:
+                    i = end_crc + 2  # its signature block is unverified: read those bytes again
                 continue
             frame = buf[start:end]
             signed = False
@@ -248,10 +281,15 @@ class MavlinkCodec:
                 if verdict is not SignatureVerdict.OK:
                     if verdict is SignatureVerdict.BAD_SIGNATURE:
                         c.signature_failures += 1
+                        i = end_crc + 2  # the 13 bytes were no signature: they may start a real frame
                     else:
                         c.replayed += 1
                     continue
                 signed = True
+            elif iflags and not self.monitor:
+                c.signed_unexpected += 1
+                i = end_crc + 2
+                continue
             last = last_seqs.get(src)
             if last is not None:
                 gap = (seq - last - 1) & 0xFF
@@ -284,7 +322,7 @@ class MavlinkCodec:
                 continue
             c.frames_received += 1
             out.append(msg)
-        self._pending = buf[i:] if i < n else b""
+        self._pending = buf[i:] if i < n and not datagrams else b""
         return out
 
     # ------------------------------------------------------------------ encoding

@@ -5,6 +5,10 @@ into one ``NavSample``. Anything unusable is dropped and counted by reason, neve
 non-finite values, a quaternion whose norm is off by more than ``QUAT_NORM_TOL`` (within it, the
 quaternion is renormalised), stamps going backwards, halves that never found their partner.
 
+A half that fails a check poisons its stamp: its other half (already waiting, or still to come) is
+never paired, so a forged or corrupted half cannot complete a sample with a genuine one. On datagram
+links (``new_datagram``) pairing and poisoning are confined to one datagram.
+
 A complete pair whose stamp equals the last completed sample is a lockstep re-send (the SITL repeats
 the pending sample after 100 ms without an answer): it comes back as ``Repeat`` so the caller re-sends
 the answer it already computed instead of stepping its controller again.
@@ -17,6 +21,7 @@ from dataclasses import dataclass, fields
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fcstack.core.params import NavLimits
 from fcstack.core.types import NavSample
 from fcstack.core.wire import QUAT_NORM_TOL
 
@@ -54,6 +59,8 @@ class NavCounters:
     unpaired: int = 0  # half replaced or made stale before its partner arrived
     duplicate: int = 0  # same kind and same stamp as a half still waiting
     future: int = 0  # stamped further ahead than the time since the last sample allows
+    implausible: int = 0  # a value beyond the vehicle's navigation limits
+    poisoned: int = 0  # a half whose stamp had a rejected or conflicting half: never paired
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -62,10 +69,12 @@ class NavCounters:
 class NavAssembler:
     """Feed every received message to ``push``; other message types are ignored (return ``None``)."""
 
-    __slots__ = ("counters", "_att", "_pos", "_rep_att", "_rep_pos", "_newest_ms", "_last_ms")
+    __slots__ = ("counters", "_att", "_pos", "_rep_att", "_rep_pos", "_newest_ms", "_last_ms", "_bad_ms",
+                 "_pos_max", "_vel_max", "_rate_max")
 
-    def __init__(self) -> None:
+    def __init__(self, limits: NavLimits = NavLimits()) -> None:
         self.counters = NavCounters()
+        self._pos_max, self._vel_max, self._rate_max = limits.position_m, limits.velocity_m_s, limits.rate_rad_s
         self.reset()
 
     def reset(self) -> None:
@@ -78,6 +87,7 @@ class NavAssembler:
         self._rep_pos = False
         self._newest_ms = -1  # newest stamp accepted so far
         self._last_ms = -1  # stamp of the last completed sample
+        self._bad_ms = -1  # a stamp with a rejected or conflicting half: its other half is never paired
 
     @property
     def last_time_boot_ms(self) -> int | None:
@@ -89,28 +99,67 @@ class NavAssembler:
         dropped (``future``) before it can make every genuine sample after it look like it went back."""
         # The class attribute: STATUSTEXT and others have a payload field called ``id``.
         msg_id = type(msg).id
-        if max_stamp_ms is not None and msg_id in (_ATT_ID, _POS_ID) and msg.time_boot_ms > max_stamp_ms:
-            self.counters.future += 1
+        if msg_id != _ATT_ID and msg_id != _POS_ID:
+            return None
+        c = self.counters
+        t_ms = msg.time_boot_ms
+        if max_stamp_ms is not None and t_ms > max_stamp_ms:
+            c.future += 1
+            return None
+        if t_ms == self._bad_ms:
+            c.poisoned += 1
             return None
         if msg_id == _ATT_ID:
             q0, q1, q2, q3 = msg.q1, msg.q2, msg.q3, msg.q4
             p, q, r = msg.rollspeed, msg.pitchspeed, msg.yawspeed
             if not (_isfinite(q0) and _isfinite(q1) and _isfinite(q2) and _isfinite(q3)
                     and _isfinite(p) and _isfinite(q) and _isfinite(r)):
-                self.counters.non_finite += 1
-                return None
+                c.non_finite += 1
+                return self._poison(t_ms)
+            lim = self._rate_max
+            if not (-lim <= p <= lim and -lim <= q <= lim and -lim <= r <= lim):
+                c.implausible += 1
+                return self._poison(t_ms)
             unit = unit_quaternion(q0, q1, q2, q3)
             if unit is None:
-                self.counters.bad_quaternion_norm += 1
-                return None
-            return self._half(True, msg.time_boot_ms, unit, (p, q, r))
-        if msg_id == _POS_ID:
-            x, y, z, vx, vy, vz = msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz
-            if not (_isfinite(x) and _isfinite(y) and _isfinite(z)
-                    and _isfinite(vx) and _isfinite(vy) and _isfinite(vz)):
-                self.counters.non_finite += 1
-                return None
-            return self._half(False, msg.time_boot_ms, (x, y, z), (vx, vy, vz))
+                c.bad_quaternion_norm += 1
+                return self._poison(t_ms)
+            return self._half(True, t_ms, unit, (p, q, r))
+        x, y, z, vx, vy, vz = msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz
+        if not (_isfinite(x) and _isfinite(y) and _isfinite(z)
+                and _isfinite(vx) and _isfinite(vy) and _isfinite(vz)):
+            c.non_finite += 1
+            return self._poison(t_ms)
+        lp, lv = self._pos_max, self._vel_max
+        if not (-lp <= x <= lp and -lp <= y <= lp and -lp <= z <= lp
+                and -lv <= vx <= lv and -lv <= vy <= lv and -lv <= vz <= lv):
+            c.implausible += 1
+            return self._poison(t_ms)
+        return self._half(False, t_ms, (x, y, z), (vx, vy, vz))
+
+    def new_datagram(self) -> None:
+        """On a datagram link the board sends both halves of a sample in one datagram: halves never pair
+        across datagrams, so a forged half in one cannot complete a genuine half in another."""
+        c = self.counters
+        if self._att is not None:
+            c.unpaired += 1
+        if self._pos is not None:
+            c.unpaired += 1
+        if self._rep_att or self._rep_pos:
+            c.unpaired += 1
+        self._att = self._pos = None
+        self._rep_att = self._rep_pos = False
+        self._bad_ms = -1
+
+    def _poison(self, t_ms: int) -> None:
+        """A half stamped ``t_ms`` was refused: its other half, pending or to come, must not pair."""
+        self._bad_ms = t_ms
+        if self._att is not None and self._att[0] == t_ms:
+            self._att = None
+            self.counters.poisoned += 1
+        if self._pos is not None and self._pos[0] == t_ms:
+            self._pos = None
+            self.counters.poisoned += 1
         return None
 
     def _half(self, is_att: bool, t_ms: int, a: tuple, b: tuple) -> NavSample | Repeat | None:
@@ -129,8 +178,10 @@ class NavAssembler:
         if mine is not None:
             if mine[0] == t_ms:
                 c.duplicate += 1
-            else:
-                c.unpaired += 1
+                if mine[1] != a or mine[2] != b:  # two different halves for one stamp: trust neither
+                    return self._poison(t_ms)
+                return None
+            c.unpaired += 1
         if other is not None and other[0] == t_ms:
             self._att = self._pos = None
             self._last_ms = t_ms

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.core.controller import Controller
+from fcstack.core.params import NavLimits
 from fcstack.core.taps import NO_TAP, FlightTap
 from fcstack.core.types import NavSample, Reference
 from fcstack.core.wire import (
@@ -38,7 +40,16 @@ from fcstack.link.nav import NavAssembler, Repeat
 
 ARM_RETRY_S = 0.1  # well inside the board's 200 ms command watchdog, should an ACK be lost
 ARM_TIMEOUT_S = 5.0
-DISARM_WAIT_S = 1.0
+# After the disarm, wait this long for the board to confirm (sending it twice, should one be lost), then
+# end: a board that is gone cannot answer, and its own watchdog stops the motors anyway.
+DISARM_WAIT_S = NAV_WATCHDOG_S
+DISARM_RESEND_S = DISARM_WAIT_S / 2
+EVENTS_KEPT = 200  # every record is bounded: the newest kept, the rest counted
+STATUSTEXT_KEPT = 20
+# The board's clock against ours: the least-delayed sample gives the offset; the estimate may rise this fast
+# (s per s) to follow clock drift, and a stamp may lead it by the slack before it is refused as "future".
+CLOCK_DRIFT_ALLOWANCE = 1e-3
+STAMP_SLACK_MS = 10
 
 
 class FlightState(enum.Enum):
@@ -80,12 +91,14 @@ class FlightStats:
     commands_sent: int = 0
     commands_suppressed: int = 0  # non-finite or out-of-range outputs never sent
     pre_arm_samples: int = 0
+    statustext_received: int = 0
+    events_dropped: int = 0
     board_rpm: list = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
     pos_err_sq: float = 0.0
     pos_err_max: float = 0.0
     vel_err_sq: float = 0.0
-    events: list = field(default_factory=list)
-    statustext: list = field(default_factory=list)
+    events: deque = field(default_factory=lambda: deque(maxlen=EVENTS_KEPT))
+    statustext: deque = field(default_factory=lambda: deque(maxlen=STATUSTEXT_KEPT))
 
 
 class Companion:
@@ -99,11 +112,12 @@ class Companion:
         codec: MavlinkCodec | None = None,
         lockstep: bool | None = None,
         tap: FlightTap = NO_TAP,
+        nav_limits: NavLimits = NavLimits(),
     ):
         self.controller, self.reference, self.duration_s = controller, reference, duration_s
         self.omega_max = omega_max_rad_s
         self.codec = codec or MavlinkCodec(*COMPANION, peer=BOARD)
-        self.nav = NavAssembler()
+        self.nav = NavAssembler(nav_limits)
         self.lockstep_forced = lockstep
         self.lockstep = bool(lockstep)
         self.tap = tap
@@ -126,15 +140,24 @@ class Companion:
         self.period_ms = max(1, round(controller.dt * 1000))
         self.pre_arm_last: NavSample | None = None
         self.disarm_deadline = 0.0
+        self.disarm_resend_s = 0.0
+        self._clock_offset_ms: float | None = None  # least (arrival - stamp) seen, rising slowly
+        self._offset_at_s = now_s
 
     @property
     def done(self) -> bool:
         return self.state is FlightState.DONE
 
+    @property
+    def peer_ok(self) -> bool:
+        return self.board_seen
+
     def _go(self, event: FlightEvent) -> None:
         self.state = TRANSITIONS[(self.state, event)]
 
     def _event(self, now_s: float, kind: str, text: str) -> None:
+        if len(self.stats.events) == EVENTS_KEPT:
+            self.stats.events_dropped += 1
         self.stats.events.append({"t_wall_s": round(now_s - self.start_s, 6), "kind": kind, "text": text})
         self.tap.event(now_s, kind, text)
 
@@ -149,6 +172,7 @@ class Companion:
         if self.state in (FlightState.FLYING, FlightState.ARMING):
             self.outbox.append(self.codec.command_long_arm(False, *BOARD))
             self.disarm_deadline = now_s + DISARM_WAIT_S
+            self.disarm_resend_s = now_s + DISARM_RESEND_S
         self._go(FlightEvent.STOP)
 
     def fail(self, now_s: float, reason: str) -> None:
@@ -165,12 +189,16 @@ class Companion:
 
     def receive(self, data: bytes, now_s: float) -> None:
         self.answered = False
+        if self.codec.datagrams:
+            self.nav.new_datagram()
         for msg in self.codec.feed(data):
             mid = type(msg).id  # not msg.id: STATUSTEXT, RAW_IMU... have a field named id
             if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION or mid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
                 got = self.nav.push(msg, self._max_stamp_ms(now_s))
                 if got is not None:
                     self.last_sample_s = now_s
+                    if isinstance(got, NavSample):
+                        self._track_clock(now_s, got.time_boot_ms)
                     self._on_sample(got, now_s)
             elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._on_heartbeat(msg, now_s)
@@ -183,6 +211,7 @@ class Companion:
             elif mid == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
                 text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("utf-8", "replace")
                 self.stats.statustext.append(text)
+                self.stats.statustext_received += 1
                 self._event(now_s, "info", f"board: {text}")
 
     def _on_heartbeat(self, msg, now_s: float) -> None:
@@ -215,14 +244,29 @@ class Companion:
             self._event(now_s, "disarm", "disarmed")
             self._go(FlightEvent.DISARMED)
 
+    def _track_clock(self, now_s: float, stamp_ms: int) -> None:
+        """The board clock's offset from ours, from the least-delayed samples: a late sample cannot raise
+        it, so a board catching up after a late one never looks ahead of its time."""
+        observed = now_s * 1000.0 - stamp_ms
+        est = self._clock_offset_ms
+        if est is not None:
+            est += CLOCK_DRIFT_ALLOWANCE * 1000.0 * (now_s - self._offset_at_s)
+        self._clock_offset_ms = observed if est is None or observed < est else est
+        self._offset_at_s = now_s
+
     def _max_stamp_ms(self, now_s: float) -> int | None:
-        """The latest plausible stamp: the last one plus the wall time since (at least one period, for
-        lockstep), plus two periods and 10 ms of slack. A corrupted or forged stamp far ahead is refused."""
+        """The latest plausible stamp; a corrupted or forged stamp beyond it is refused.
+
+        Lockstep in flight: the board advances one period per answer, so exactly one period past the last
+        sample. Otherwise the board's clock now (our clock less its least-delay offset) plus two periods
+        and a slack."""
         last = self.nav.last_time_boot_ms
-        if last is None:
+        if last is None or self._clock_offset_ms is None:
             return None
-        elapsed_ms = max(self.period_ms, (now_s - self.last_sample_s) * 1000.0)
-        return last + int(elapsed_ms) + 3 * self.period_ms + 10
+        if self.lockstep and self.t0_ms is not None:
+            return last + self.period_ms
+        est = self._clock_offset_ms + CLOCK_DRIFT_ALLOWANCE * 1000.0 * (now_s - self._offset_at_s)
+        return max(last, int(now_s * 1000.0 - est)) + 2 * self.period_ms + STAMP_SLACK_MS
 
     def _armed(self, now_s: float, text: str) -> None:
         self._go(FlightEvent.ARMED)
@@ -304,9 +348,13 @@ class Companion:
             return min(self.next_hb_s, self.last_nav_s + limit)
         if self.state is FlightState.DISARMING:
             if now_s >= self.disarm_deadline:
+                self._event(now_s, "disarm", "no confirmation from the board: ending (its watchdog stops the motors)")
                 self._go(FlightEvent.DISARMED)
                 return now_s
-            return min(self.next_hb_s, self.disarm_deadline)
+            if now_s >= self.disarm_resend_s:
+                self.outbox.append(self.codec.command_long_arm(False, *BOARD))
+                self.disarm_resend_s = math.inf
+            return min(self.next_hb_s, self.disarm_deadline, self.disarm_resend_s)
         if self.state is FlightState.ARMING:
             return min(self.next_hb_s, self.next_arm_s)
         return self.next_hb_s
@@ -332,5 +380,7 @@ class Companion:
             "saturated_steps": self.controller.saturated_steps,
             "link": self.codec.counters.as_dict(),
             "nav_rejected": self.nav.counters.as_dict(),
-            "events": st.events,
+            "statustext_received": st.statustext_received,
+            "events": list(st.events),
+            "events_dropped": st.events_dropped,
         }

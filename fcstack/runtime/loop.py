@@ -18,6 +18,10 @@ class Machine(Protocol):
     outbox: list[bytes]  # what to send, emptied by the loop
 
     @property
+    def peer_ok(self) -> bool:
+        """True once the peer completed its handshake (and until the machine lets it go)."""
+
+    @property
     def done(self) -> bool: ...
 
     @property
@@ -34,6 +38,11 @@ class Transport(Protocol):
     def send(self, data: bytes) -> None: ...
 
     def recv(self, timeout_s: float | None) -> bytes: ...
+
+    def bind_sender(self) -> None:
+        """Serve only the sender of the last datagram (a no-op for links with one peer)."""
+
+    def release_peer(self) -> None: ...
 
 
 @dataclass
@@ -74,10 +83,17 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
                 raw_tap("tx", now, data)
         out.clear()
 
+    def follow_peer() -> bool:
+        (transport.bind_sender if machine.peer_ok else transport.release_peer)()
+        return machine.peer_ok
+
+    bound = False
     try:
         while not machine.done:
             now = clock()
             deadline = machine.poll(now)
+            if machine.peer_ok is not bound:
+                bound = follow_peer()
             if out:
                 flush(now)
             if machine.done:
@@ -99,6 +115,9 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
             if raw_tap is not None:
                 raw_tap("rx", t_in, data)
             machine.receive(data, t_in)
+            if machine.peer_ok is not bound:
+                # Bound to the sender of the datagram that completed the handshake, before any answer.
+                bound = follow_peer()
             if out:
                 flush(t_in)
                 if machine.answered:

@@ -42,6 +42,7 @@ class Transport:
     """Base of all transports; subclasses fill in ``_recv`` and ``send``."""
 
     name: str
+    datagrams = False  # True: every recv() returns one whole datagram (a frame never spans two)
 
     def __init__(self, name: str) -> None:
         self.name = name
@@ -62,6 +63,12 @@ class Transport:
 
     def fileno(self) -> int:
         raise NotImplementedError
+
+    def bind_sender(self) -> None:
+        """Talk only to whoever sent the last datagram from now on (a link that serves many: udpin)."""
+
+    def release_peer(self) -> None:
+        """Accept a new peer again."""
 
     def close(self) -> None:
         self._closed = True

@@ -1,4 +1,4 @@
-"""UDP: ``udpin`` (bind; the first sender becomes the peer, the rest are dropped and counted) and ``udpout``."""
+"""UDP: ``udpin`` (serve one peer, bound by the caller after its handshake) and ``udpout`` (talk to one address)."""
 
 from __future__ import annotations
 
@@ -22,18 +22,27 @@ _UDP_SEND_TRANSIENT = (errno.EAGAIN, errno.ENOBUFS, errno.ECONNREFUSED)
 
 
 class UdpTransport(Transport):
-    """One UDP socket. ``lock_to_first_sender``: udpin semantics (the first sender becomes the peer)."""
+    """One UDP socket, one peer.
 
-    def __init__(self, name: str, sock: socket.socket, peer: tuple | None, lock_to_first_sender: bool) -> None:
+    udpout (``serves=False``): the peer is the address sent to; datagrams from any other address are
+    dropped and counted. udpin (``serves=True``): until ``bind_sender`` every datagram is delivered (and
+    its sender remembered), nothing is sent; the caller binds the sender of a datagram that completed its
+    handshake (a genuine heartbeat, not merely the first datagram), and ``release_peer`` opens it again.
+    """
+
+    datagrams = True
+
+    def __init__(self, name: str, sock: socket.socket, peer: tuple | None, serves: bool) -> None:
         super().__init__(name)
         self._sock = sock
         self._peer = peer
-        self._lock = lock_to_first_sender
+        self._serves = serves
+        self.last_sender: tuple | None = None
         self._poller = select.poll()
         self._poller.register(sock.fileno(), select.POLLIN)
         self._wait_fd = sock.fileno()
-        self.dropped_foreign = 0  # datagrams from an address other than the peer (udpin)
-        self.dropped_no_peer = 0  # sends before any peer was known (udpin)
+        self.dropped_foreign = 0  # datagrams from an address other than the peer
+        self.dropped_no_peer = 0  # sends before any peer was bound (udpin)
         self.dropped_send = 0  # datagrams the kernel refused to queue
         self.dropped_kernel = 0  # datagrams lost on our full receive queue (Linux only, else 0)
         self._rxq_ovfl = False
@@ -44,8 +53,16 @@ class UdpTransport(Transport):
 
     @property
     def peer(self) -> tuple | None:
-        """Address datagrams are sent to (udpin: ``None`` until the first datagram)."""
+        """Address datagrams are sent to (udpin: ``None`` until a sender is bound)."""
         return self._peer
+
+    def bind_sender(self) -> None:
+        if self._serves and self._peer is None and self.last_sender is not None:
+            self._peer = self.last_sender
+
+    def release_peer(self) -> None:
+        if self._serves:
+            self._peer = None
 
     @property
     def local_address(self) -> tuple:
@@ -85,14 +102,13 @@ class UdpTransport(Transport):
                 if self._closed:
                     raise LinkClosed(f"{self.name}: link closed") from None
                 raise LinkError(f"{self.name}: receive failed: {exc.strerror or exc}") from None
-            if self._lock:
-                if self._peer is None:
-                    self._peer = addr
-                elif addr != self._peer:
-                    self.dropped_foreign += 1
-                    if timeout_s is not None and time.monotonic() >= deadline:
-                        return b""
-                    continue
+            if self._peer is None:
+                self.last_sender = addr
+            elif addr != self._peer:
+                self.dropped_foreign += 1
+                if timeout_s is not None and time.monotonic() >= deadline:
+                    return b""
+                continue
             return data
 
     def fileno(self) -> int:
@@ -116,7 +132,7 @@ def open_udp_in(name: str, host: str, port: int) -> UdpTransport:
     except OSError as exc:
         sock.close()
         raise os_error(name, exc) from None
-    return UdpTransport(name, sock, None, lock_to_first_sender=True)
+    return UdpTransport(name, sock, None, serves=True)
 
 
 def open_udp_out(name: str, host: str, port: int) -> UdpTransport:
@@ -128,4 +144,4 @@ def open_udp_out(name: str, host: str, port: int) -> UdpTransport:
     except OSError as exc:
         sock.close()
         raise os_error(name, exc) from None
-    return UdpTransport(name, sock, addr, lock_to_first_sender=False)
+    return UdpTransport(name, sock, addr, serves=False)

@@ -269,12 +269,34 @@ def test_unknown_message_id_is_a_parse_error():
     assert rx.counters.parse_errors >= 1
 
 
-def test_mavlink1_frames_are_decoded():
+def test_mavlink1_frames_are_decoded_only_when_asked_for():
     ref = mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)
     frame = ref.pack(pymav(1, 1), force_mavlink1=True)
     assert frame[0] == 0xFE
-    (msg,) = MavlinkCodec(1, 191).feed(frame)
+    (msg,) = MavlinkCodec(1, 191, accept_mavlink1=True).feed(frame)
     assert msg == mavlink.MAVLink(None).parse_buffer(frame)[0]
+    rx = MavlinkCodec(1, 191)  # the contract's links are MAVLink 2: a MAVLink 1 frame is refused, counted
+    assert rx.feed(frame + MavlinkCodec(1, 1).heartbeat(2, 3))[0].get_type() == "HEARTBEAT"
+    assert rx.counters.mavlink1_rejected == 1 and rx.counters.frames_received == 1
+
+
+def test_a_datagram_is_the_unit_no_frame_spans_two():
+    """The reproducer: 13 zero bytes and a CRC-valid frame with the signed flag but no signature must not
+    take the first 13 bytes of the next genuine datagram as its signature."""
+    poison = bytes(13) + bytes.fromhex("fd0901000002010000000000000002000004031fea")
+    board = MavlinkCodec(*BOARD)
+    genuine = board.attitude_quaternion(8, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) + board.local_position_ned(
+        8, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0))
+    for datagrams in (True, False):
+        rx = MavlinkCodec(*COMPANION, peer=BOARD, datagrams=datagrams)
+        rx.feed(poison)
+        got = [m.get_type() for m in rx.feed(genuine)]
+        assert got == ["ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"], datagrams
+        assert rx.counters.frames_received == 2
+    rx = MavlinkCodec(*COMPANION, peer=BOARD, datagrams=True)
+    assert [m.get_type() for m in rx.feed(genuine[:-5])] == ["ATTITUDE_QUATERNION"]
+    assert rx.counters.truncated >= 1
+    assert len(rx.feed(genuine)) == 2  # nothing of the cut datagram was carried over
 
 
 def test_wrong_source_is_dropped_and_counted():

@@ -59,8 +59,8 @@ def test_non_finite_values_dropped(bad, where):
     p = (0.0, 0.0, bad) if where == "pos" else (0.0, 0.0, 0.0)
     v = (bad, 0.0, 0.0) if where == "vel" else (0.0, 0.0, 0.0)
     assert nav.push(att(4, q, omega)) is None
-    assert nav.push(pos(4, p, v)) is None
-    assert only_nonzero(nav.counters) == {"non_finite": 1}
+    assert nav.push(pos(4, p, v)) is None  # the other half of a refused one never pairs
+    assert only_nonzero(nav.counters) == {"non_finite": 1, "poisoned": 1}
 
 
 def test_quaternion_renormalised_within_tolerance():
@@ -77,7 +77,7 @@ def test_quaternion_norm_beyond_tolerance_rejected(k):
     nav = NavAssembler()
     assert nav.push(att(4, q=(k, 0.0, 0.0, 0.0))) is None
     assert nav.push(pos(4)) is None
-    assert only_nonzero(nav.counters) == {"bad_quaternion_norm": 1}
+    assert only_nonzero(nav.counters) == {"bad_quaternion_norm": 1, "poisoned": 1}
 
 
 def test_time_going_backwards_dropped():
@@ -105,12 +105,16 @@ def test_position_without_matching_attitude_dropped_when_newer_stamp_arrives():
     assert nav.counters.samples == 2
 
 
-def test_duplicate_half_before_pairing_counted_and_latest_kept():
+def test_duplicate_half_before_pairing_counted_identical_kept_conflicting_dropped():
     nav = NavAssembler()
     nav.push(att(4, omega=(1.0, 1.0, 1.0)))
-    nav.push(att(4, omega=(2.0, 2.0, 2.0)))
-    assert nav.push(pos(4)).omega_body_rad_s == (2.0, 2.0, 2.0)
+    nav.push(att(4, omega=(1.0, 1.0, 1.0)))  # the same half twice (a duplicated datagram)
+    assert nav.push(pos(4)).omega_body_rad_s == (1.0, 1.0, 1.0)
     assert only_nonzero(nav.counters) == {"samples": 1, "duplicate": 1}
+    nav.push(att(8, omega=(1.0, 1.0, 1.0)))
+    nav.push(att(8, omega=(2.0, 2.0, 2.0)))  # two different halves for one stamp: trust neither
+    assert nav.push(pos(8)) is None
+    assert only_nonzero(nav.counters) == {"samples": 1, "duplicate": 2, "poisoned": 2}
 
 
 def test_repeat_of_last_completed_sample_reported_distinctly():
@@ -198,3 +202,26 @@ def test_valid_command_from_the_wire():
 )
 def test_bad_command_rejected_whole_never_clamped(msg, reason):
     assert validate_motor_command(msg, OMEGA_MAX) is reason
+
+
+@pytest.mark.parametrize(("field", "value"), [("rate", 36.0), ("rate", -1e6), ("pos", 1.0e4 + 1), ("pos", -1e30),
+                                               ("vel", 101.0), ("vel", -1e30)])
+def test_implausible_values_are_refused_and_their_partner_never_pairs(field, value):
+    nav = NavAssembler()
+    omega = (0.0, 0.0, value) if field == "rate" else (0.0, 0.0, 0.0)
+    p = (value, 0.0, 0.0) if field == "pos" else (0.0, 0.0, 0.0)
+    v = (0.0, value, 0.0) if field == "vel" else (0.0, 0.0, 0.0)
+    assert nav.push(pos(4, p, v)) is None
+    assert nav.push(att(4, Q_LEVEL, omega)) is None
+    assert only_nonzero(nav.counters) == {"implausible": 1, "poisoned": 1}
+    assert isinstance(nav.push(att(8)), type(None)) and isinstance(nav.push(pos(8)), NavSample)
+
+
+def test_a_forged_half_never_pairs_with_the_genuine_one():
+    """Two different position halves for one stamp: neither is trusted, the genuine attitude finds none."""
+    nav = NavAssembler()
+    assert nav.push(pos(4, (5.0, 0.0, 0.0))) is None  # forged
+    assert nav.push(pos(4, (0.0, 0.0, 0.0))) is None  # genuine
+    assert nav.push(att(4)) is None
+    assert nav.counters.samples == 0 and nav.counters.poisoned == 2
+    assert isinstance(nav.push(pos(8)), type(None)) and isinstance(nav.push(att(8)), NavSample)

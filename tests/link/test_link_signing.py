@@ -102,7 +102,8 @@ def test_unsigned_frames_rejected_when_a_key_is_set():
     unsigned = MavlinkCodec(1, 1).heartbeat(2, 3)
     v1 = mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(mavlink.MAVLink(None, 1, 1), force_mavlink1=True)
     assert rx.feed(unsigned + v1) == []
-    assert rx.counters.unsigned_rejected == 2 and rx.counters.frames_received == 0
+    assert rx.counters.unsigned_rejected == 1 and rx.counters.mavlink1_rejected == 1
+    assert rx.counters.frames_received == 0
 
 
 def test_wrong_key_rejected():

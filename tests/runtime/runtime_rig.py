@@ -67,16 +67,16 @@ class Rig:
         self.applied, self.grader = AppliedCommands(), TruthGrader(make_reference(self.scenario.trajectory))
         self.board = BoardCore(self.vehicle, self.scenario, lockstep, 0.0,
                                board_duration_s if board_duration_s is not None else duration_s + 5.0,
-                               codec=MavlinkCodec(*BOARD, signing=signing(), peer=COMPANION),
+                               codec=MavlinkCodec(*BOARD, signing=signing(), peer=COMPANION, datagrams=True),
                                tap=FanOut(self.applied, self.grader))
         self.controller = RecordingController(
             TlcController(self.vehicle, gains, self.scenario.control_hz, self.scenario.mode), **(controller_kw or {}))
         self.comp = Companion(self.controller, make_reference(self.scenario.trajectory), duration_s, 0.0,
-                              self.vehicle.omega_max_rad_s, MavlinkCodec(*COMPANION, signing=signing(), peer=BOARD))
+                              self.vehicle.omega_max_rad_s, MavlinkCodec(*COMPANION, signing=signing(), peer=BOARD, datagrams=True))
         self.to_companion, self.to_board = to_companion, to_board
         self.forge = MavlinkCodec(*BOARD, signing=signing())
-        self._spy = MavlinkCodec(0, 0)  # decodes whatever the companion sends
-        self._peek = MavlinkCodec(0, 0)
+        self._spy = MavlinkCodec(0, 0, monitor=True)  # decodes whatever the companion sends
+        self._peek = MavlinkCodec(0, 0, monitor=True)
         self.commands: list[tuple[float, int, tuple]] = []  # (t, time_boot_ms, omega) as sent
         self.disarm_sent_s: float | None = None
         self.sample_stamps: list[int] = []  # time_boot_ms of every sample datagram the board produced

@@ -41,7 +41,7 @@ class JunkyBoardLink:
         self.link, self.board, self.cut_at_s = link, board, cut_at_s
         self.forge = MavlinkCodec(*BOARD)
         self.stranger = MavlinkCodec(2, 1)
-        self.spy = MavlinkCodec(0, 0)
+        self.spy = MavlinkCodec(0, 0, monitor=True)
         self.rng = random.Random(5)
         self.received: list[tuple[float, object]] = []  # (monotonic, message) from the companion
         self.k = 0

@@ -23,7 +23,7 @@ from fcstack.sim.run import run_scenario
 
 SAMPLES_1S = 251  # samples answered in a 1 s flight at 250 Hz (t = 0 .. 1 s)
 PERIOD_S = 0.004
-STRANGERS = [MavlinkCodec(2, 1), MavlinkCodec(1, 2), MavlinkCodec(*COMPANION), MavlinkCodec(0, 0)]
+STRANGERS = [MavlinkCodec(2, 1), MavlinkCodec(1, 2), MavlinkCodec(*COMPANION), MavlinkCodec(0, 0, monitor=True)]
 
 
 def only_nonzero(d: dict) -> dict:
@@ -175,8 +175,8 @@ def test_unusable_samples_are_dropped_counted_and_skipped(values, counter):
     s = rig.comp.summary()
     nav = only_nonzero(s["nav_rejected"])
     assert nav[counter] == len(replaced)
-    # The good half of each replaced sample waits for a partner that never comes.
-    assert nav["unpaired"] == len(replaced)
+    # The good half of each replaced sample is never paired: its stamp had a refused half.
+    assert nav["poisoned"] == len(replaced)
     assert s["samples"] + len([t for t in replaced if t >= rig.controller.navs[0].time_boot_ms]) == SAMPLES_1S
     assert not {n.time_boot_ms for n in rig.controller.navs} & set(replaced)
 
@@ -313,7 +313,9 @@ def test_a_burst_of_10000_datagrams_in_one_second():
     link, nav = s["link"], s["nav_rejected"]
     per_kind = 10_000 // 8
     assert link["wrong_source"] == 2 * per_kind  # two frames in each stranger datagram
-    assert nav["non_finite"] == 2 * 2 * per_kind and nav["bad_quaternion_norm"] == per_kind
+    # Of each junk pair the first bad half is counted by its fault; the second then meets a poisoned stamp.
+    assert nav["non_finite"] == 2 * per_kind and nav["bad_quaternion_norm"] == per_kind
+    assert nav["poisoned"] >= 2 * per_kind
     # Noise, CRC and the two truncations; a cut frame and the datagram after it may count once together.
     assert link["crc_errors"] + link["parse_errors"] >= 0.9 * 4 * per_kind
     assert cpu_s < 5.0  # the whole 1.5 s flight with its 10,000 extra datagrams, both ends
