@@ -26,6 +26,7 @@ from fcstack.core.params import Scenario, Vehicle
 from fcstack.core.taps import NO_TAP, BoardTap
 from fcstack.core.types import MotorCommand, NavSample
 from fcstack.core.wire import (
+    ARM_PARAM1,
     BOARD,
     BOARD_AUTOPILOT,
     BOARD_MAV_TYPE,
@@ -34,11 +35,10 @@ from fcstack.core.wire import (
     COMPANION,
     CUSTOM_MODE_LOCKSTEP,
     DEFAULT_RPM_RATE_HZ,
+    DISARM_PARAM1,
     HEARTBEAT_PERIOD_S,
     LOCKSTEP_NO_PROGRESS_S,
     LOCKSTEP_RESEND_S,
-    ARM_PARAM1,
-    DISARM_PARAM1,
     MAV_CMD_COMPONENT_ARM_DISARM,
 )
 from fcstack.link.codec import MavlinkCodec

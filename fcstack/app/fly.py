@@ -16,7 +16,7 @@ from fcstack.core.params import Vehicle
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
-from fcstack.runtime.companion import Companion
+from fcstack.runtime.companion import Companion, FlightState
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.runtime.record import Recorder
 from fcstack.trajectory import make_reference
@@ -118,6 +118,12 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         _drain(link, comp)
     except LinkClosed as e:
         comp.fail(time.monotonic(), f"link lost: {e}: treated as navigation loss")
+    except LinkError as e:
+        comp.fail(time.monotonic(), f"link failed: {e}: treated as navigation loss")
+    except Exception as e:  # noqa: BLE001 - a bug must never leave the motors running: disarm, then report it
+        comp.abort(time.monotonic(), f"internal error: {type(e).__name__}: {e}; motor commands stopped, disarm sent")
+        _drain(link, comp)
+        _drain(link, comp)
     finally:
         link.close()
         if rec is not None:
@@ -132,7 +138,11 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
 
 
 def _drain(link: Transport, comp: Companion) -> None:
-    with contextlib.suppress(LinkError, OSError):  # best effort on the way out
+    """Send what the companion queued on its way out (the disarm), best effort; a second call sends the
+    disarm again, should the first copy be lost."""
+    if not comp.outbox and comp.state is FlightState.DISARMING:
+        comp.outbox.append(comp.codec.command_long_arm(False, *BOARD))
+    with contextlib.suppress(LinkError, OSError):
         for d in comp.outbox:
             link.send(d)
     comp.outbox.clear()

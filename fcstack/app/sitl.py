@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +75,11 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
         board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
         board.finish(time.monotonic(), True, f"link closed: {e}")
+    except Exception as e:  # noqa: BLE001 - a bug ends the run with the motors stopped, reported
+        board.finish(time.monotonic(), True, f"internal error: {type(e).__name__}: {e}")
+        with contextlib.suppress(OSError, LinkClosed):
+            for data in board.outbox:
+                link.send(data)
     finally:
         link.close()
         if writer is not None:

@@ -1,5 +1,6 @@
 """Parameter files (vehicle, gains, trajectory, scenario): TOML in, ``fcstack.core.params`` dataclasses out."""
 
+from fcstack.config.errors import ConfigError
 from fcstack.config.load import (
     SCENARIO_NAMES,
     TRAJECTORY_KINDS,
@@ -9,7 +10,6 @@ from fcstack.config.load import (
     load_vehicle,
     parse_trajectory,
 )
-from fcstack.config.table import ConfigError
 
 __all__ = ["SCENARIO_NAMES", "TRAJECTORY_KINDS", "ConfigError", "load_gains", "load_scenario", "load_trajectory",
            "load_vehicle", "parse_trajectory"]

@@ -10,7 +10,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from fcstack.config.table import ConfigError, Table, read_toml
+from fcstack.config.errors import ConfigError
+from fcstack.config.table import Table, read_toml
 from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
 
 SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean")
@@ -25,23 +26,23 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     nav, nav_d = top.table("navigation_limits", optional=True), NavLimits()
     v = Vehicle(
         name=top.string("name", "vehicle"),
-        mass_kg=top.number("mass_kg", positive=True),
-        gravity_m_s2=top.number("gravity_m_s2", positive=True),
-        jxx=inertia.number("jxx", positive=True),
-        jyy=inertia.number("jyy", positive=True),
-        jzz=inertia.number("jzz", positive=True),
-        jxz=inertia.number("jxz", 0.0),
-        kt=rotor.number("kt_n_s2", positive=True),
-        kd=rotor.number("kd_n_m_s2", positive=True),
-        diagonal_m=rotor.number("diagonal_m", positive=True),
-        rotor_inertia_kg_m2=rotor.number("inertia_kg_m2", nonneg=True),
-        omega_max_rad_s=rotor.number("omega_max_rad_s", positive=True),
-        motor_zeta=rotor.number("motor_zeta", positive=True),
-        motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True),
-        cdv=drag.number("cdv_n_s2_m2", nonneg=True),
-        nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True),
-                             velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True),
-                             rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True)),
+        mass_kg=top.number("mass_kg", positive=True, within=(1e-3, 1e4)),
+        gravity_m_s2=top.number("gravity_m_s2", positive=True, within=(0.1, 100.0)),
+        jxx=inertia.number("jxx", positive=True, within=(1e-7, 1e4)),
+        jyy=inertia.number("jyy", positive=True, within=(1e-7, 1e4)),
+        jzz=inertia.number("jzz", positive=True, within=(1e-7, 1e4)),
+        jxz=inertia.number("jxz", 0.0, within=(-1e4, 1e4)),
+        kt=rotor.number("kt_n_s2", positive=True, within=(1e-10, 1.0)),
+        kd=rotor.number("kd_n_m_s2", positive=True, within=(1e-12, 1.0)),
+        diagonal_m=rotor.number("diagonal_m", positive=True, within=(1e-3, 100.0)),
+        rotor_inertia_kg_m2=rotor.number("inertia_kg_m2", nonneg=True, within=(0.0, 1.0)),
+        omega_max_rad_s=rotor.number("omega_max_rad_s", positive=True, within=(1.0, 1e5)),
+        motor_zeta=rotor.number("motor_zeta", positive=True, within=(1e-3, 100.0)),
+        motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True, within=(0.1, 1e5)),
+        cdv=drag.number("cdv_n_s2_m2", nonneg=True, within=(0.0, 1e3)),
+        nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True, within=(1.0, 1e7)),
+                             velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True, within=(0.1, 1e4)),
+                             rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True, within=(0.1, 1e4))),
         source_text=text,
     )
     for t in (inertia, rotor, drag, nav, top):
@@ -55,7 +56,8 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
 
 def _loop(t: Table, key: str) -> LoopGains:
     sub = t.table(key)
-    g = LoopGains(wn_rad_s=sub.vec3("wn_rad_s", positive=True), zeta=sub.vec3("zeta", positive=True))
+    g = LoopGains(wn_rad_s=sub.vec3("wn_rad_s", positive=True, within=(1e-4, 1e4)),
+                  zeta=sub.vec3("zeta", positive=True, within=(1e-3, 100.0)))
     sub.done()
     return g
 
@@ -72,12 +74,12 @@ def load_gains(path: str | Path | None = None, *, text: str | None = None, label
         position_inner=_loop(pos, "inner"),
         attitude_outer=_loop(att, "outer"),
         attitude_inner=_loop(att, "inner"),
-        diff_position_wn=diff.number("position_wn_rad_s", positive=True),
-        diff_velocity_wn=diff.number("velocity_wn_rad_s", positive=True),
-        diff_quaternion_wn=diff.number("quaternion_wn_rad_s", positive=True),
-        diff_rate_wn=diff.number("rate_wn_rad_s", positive=True),
-        diff_zeta=diff.number("zeta", positive=True),
-        heading_min_speed_m_s=opt.number("heading_min_speed_m_s", 0.05, nonneg=True),
+        diff_position_wn=diff.number("position_wn_rad_s", positive=True, within=(1e-3, 1e5)),
+        diff_velocity_wn=diff.number("velocity_wn_rad_s", positive=True, within=(1e-3, 1e5)),
+        diff_quaternion_wn=diff.number("quaternion_wn_rad_s", positive=True, within=(1e-3, 1e5)),
+        diff_rate_wn=diff.number("rate_wn_rad_s", positive=True, within=(1e-3, 1e5)),
+        diff_zeta=diff.number("zeta", positive=True, within=(1e-3, 100.0)),
+        heading_min_speed_m_s=opt.number("heading_min_speed_m_s", 0.05, nonneg=True, within=(0.0, 100.0)),
         analytic_reference_derivatives=opt.boolean("analytic_reference_derivatives", False),
         attitude_gains_body_axes=opt.boolean("attitude_gains_body_axes", True),
         name=top.string("name", "gains"),
@@ -100,14 +102,22 @@ _TRAJ_KEYS = {
 }
 
 
+# Physical bounds of each trajectory parameter (the hover point inside the navigation limits' default).
+_TRAJ_BOUNDS = {"pos_ned_m": (-1e4, 1e4), "yaw_rad": (-10.0, 10.0), "radius_m": (1e-3, 1e4),
+                "rate_rad_s": (-10.0, 10.0), "climb_m_s": (-20.0, 20.0), "ramp_s": (1e-3, 1e4),
+                "pitch_offset_rad": (-10.0, 10.0), "amplitude_rad": (0.0, 10.0), "frequency_rad_s": (0.0, 100.0),
+                "thrust_n": (1e-3, 1e4)}
+
+
 def parse_trajectory(t: Table) -> Trajectory:
     kind = t.string("kind", choices=TRAJECTORY_KINDS)
     params: dict[str, Any] = {}
     for key, default in _TRAJ_KEYS[kind].items():
         if key == "pos_ned_m":
-            params[key] = t.vec3(key, (0.0, 0.0, 0.0))
+            params[key] = t.vec3(key, (0.0, 0.0, 0.0), within=_TRAJ_BOUNDS[key])
         else:
-            params[key] = t.number(key, default, positive=key in ("radius_m", "ramp_s", "thrust_n"))
+            params[key] = t.number(key, default, positive=key in ("radius_m", "ramp_s", "thrust_n"),
+                                   within=_TRAJ_BOUNDS[key])
     t.done()
     return Trajectory(kind=kind, params=params)
 
@@ -143,8 +153,8 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     init = top.table("initial", optional=True)
     delays = top.table("delays_s", optional=True)
     noise_t = top.table("noise", optional=True)
-    control_hz = rates.integer("control_hz", 250, positive=True)
-    physics_hz = rates.integer("physics_hz", 1000, positive=True)
+    control_hz = rates.integer("control_hz", 250, positive=True, within=(1, 1000))
+    physics_hz = rates.integer("physics_hz", 1000, positive=True, within=(1, 100_000))
     if physics_hz % control_hz:
         raise rates.err("control_hz", f"{control_hz} Hz does not divide physics_hz {physics_hz} Hz")
     if 1000 % control_hz:
@@ -152,17 +162,17 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     d = Noise()
     noise = Noise(
         enabled=noise_t.boolean("enabled", False),
-        seed=noise_t.integer("seed", 0),
-        horizontal_m=noise_t.number("horizontal_m", d.horizontal_m, nonneg=True),
-        vertical_m=noise_t.number("vertical_m", d.vertical_m, nonneg=True),
-        velocity_m_s=noise_t.number("velocity_m_s", d.velocity_m_s, nonneg=True),
-        roll_pitch_rad=noise_t.number("roll_pitch_rad", d.roll_pitch_rad, nonneg=True),
-        yaw_rad=noise_t.number("yaw_rad", d.yaw_rad, nonneg=True),
-        rate_rad_s=noise_t.number("rate_rad_s", d.rate_rad_s, nonneg=True),
-        position_tau_s=noise_t.number("position_tau_s", d.position_tau_s, nonneg=True),
-        velocity_tau_s=noise_t.number("velocity_tau_s", d.velocity_tau_s, nonneg=True),
-        attitude_tau_s=noise_t.number("attitude_tau_s", d.attitude_tau_s, nonneg=True),
-        rate_tau_s=noise_t.number("rate_tau_s", d.rate_tau_s, nonneg=True),
+        seed=noise_t.integer("seed", 0, within=(0, 2**63 - 1)),
+        horizontal_m=noise_t.number("horizontal_m", d.horizontal_m, nonneg=True, within=(0.0, 1e4)),
+        vertical_m=noise_t.number("vertical_m", d.vertical_m, nonneg=True, within=(0.0, 1e4)),
+        velocity_m_s=noise_t.number("velocity_m_s", d.velocity_m_s, nonneg=True, within=(0.0, 1e3)),
+        roll_pitch_rad=noise_t.number("roll_pitch_rad", d.roll_pitch_rad, nonneg=True, within=(0.0, 10.0)),
+        yaw_rad=noise_t.number("yaw_rad", d.yaw_rad, nonneg=True, within=(0.0, 10.0)),
+        rate_rad_s=noise_t.number("rate_rad_s", d.rate_rad_s, nonneg=True, within=(0.0, 100.0)),
+        position_tau_s=noise_t.number("position_tau_s", d.position_tau_s, nonneg=True, within=(0.0, 1e6)),
+        velocity_tau_s=noise_t.number("velocity_tau_s", d.velocity_tau_s, nonneg=True, within=(0.0, 1e6)),
+        attitude_tau_s=noise_t.number("attitude_tau_s", d.attitude_tau_s, nonneg=True, within=(0.0, 1e6)),
+        rate_tau_s=noise_t.number("rate_tau_s", d.rate_tau_s, nonneg=True, within=(0.0, 1e6)),
     )
     pulses_raw = top.get("pulse", [])
     if not isinstance(pulses_raw, list):
@@ -173,9 +183,9 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         pulses.append(
             Pulse(
                 kind=pt.string("kind", choices=("force_earth", "moment_body")),
-                value=pt.vec3("value"),
-                start_s=pt.number("start_s", nonneg=True),
-                duration_s=pt.number("duration_s", positive=True),
+                value=pt.vec3("value", within=(-1e4, 1e4)),
+                start_s=pt.number("start_s", nonneg=True, within=(0.0, 1e6)),
+                duration_s=pt.number("duration_s", positive=True, within=(1e-6, 1e6)),
             )
         )
         pt.done()
@@ -183,20 +193,20 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     sc = Scenario(
         name=top.string("name", Path(label).stem),
         description=top.string("description", ""),
-        duration_s=top.number("duration_s", positive=True),
+        duration_s=top.number("duration_s", positive=True, within=(1e-3, 1e6)),
         mode=mode,
         trajectory=parse_trajectory(top.table("trajectory")),
         control_hz=control_hz,
         physics_hz=physics_hz,
-        init_pos_ned_m=init.vec3("pos_ned_m", (0.0, 0.0, 0.0)),
-        init_vel_ned_m_s=init.vec3("vel_ned_m_s", (0.0, 0.0, 0.0)),
-        init_euler_rad=init.vec3("euler_rad", (0.0, 0.0, 0.0)),
-        init_omega_body_rad_s=init.vec3("omega_body_rad_s", (0.0, 0.0, 0.0)),
+        init_pos_ned_m=init.vec3("pos_ned_m", (0.0, 0.0, 0.0), within=(-1e4, 1e4)),
+        init_vel_ned_m_s=init.vec3("vel_ned_m_s", (0.0, 0.0, 0.0), within=(-100.0, 100.0)),
+        init_euler_rad=init.vec3("euler_rad", (0.0, 0.0, 0.0), within=(-10.0, 10.0)),
+        init_omega_body_rad_s=init.vec3("omega_body_rad_s", (0.0, 0.0, 0.0), within=(-35.0, 35.0)),
         init_motors=init.string("motors", "hover", ("hover", "thrust", "zero")),
-        delay_position_s=delays.number("position", 0.0, nonneg=True),
-        delay_velocity_s=delays.number("velocity", 0.0, nonneg=True),
-        delay_attitude_s=delays.number("attitude", 0.0, nonneg=True),
-        delay_rate_s=delays.number("rate", 0.0, nonneg=True),
+        delay_position_s=delays.number("position", 0.0, nonneg=True, within=(0.0, 60.0)),
+        delay_velocity_s=delays.number("velocity", 0.0, nonneg=True, within=(0.0, 60.0)),
+        delay_attitude_s=delays.number("attitude", 0.0, nonneg=True, within=(0.0, 60.0)),
+        delay_rate_s=delays.number("rate", 0.0, nonneg=True, within=(0.0, 60.0)),
         pulses=tuple(pulses),
         noise=noise,
         structure=top.get("structure", None),

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import os
 
-from fcstack.config.table import ConfigError
+from fcstack.config.errors import ConfigError
+from fcstack.config.files import read_input_file
 from fcstack.core.wire import SIGNING_KEY_LEN as KEY_LEN
 
 
 def load_key(path: str | os.PathLike[str]) -> bytes:
     """Read a signing key file: exactly 32 raw bytes, or 64 hex characters (surrounding whitespace allowed)."""
     try:
-        with open(path, "rb") as f:
-            data = f.read(4096)
-    except OSError as exc:
-        raise ConfigError(f"signing key {os.fspath(path)}: {exc.strerror or exc}") from None
+        data = read_input_file(path, limit=4096)
+    except ConfigError as e:
+        raise ConfigError(f"signing key {e}") from None
     if len(data) == KEY_LEN:
         return data
     text = data.strip()

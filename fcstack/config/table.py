@@ -8,12 +8,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from fcstack.core.errors import InputError
+from fcstack.config.errors import ConfigError
+from fcstack.config.files import read_input_file
 from fcstack.core.types import Vec3
-
-
-class ConfigError(InputError):
-    """A parameter file is missing, unreadable or holds a bad value."""
 
 
 class Table:
@@ -36,25 +33,36 @@ class Table:
             return default
         return self.data[key]
 
-    def number(self, key: str, default: Any = ..., positive=False, nonneg=False) -> float:
+    def number(self, key: str, default: Any = ..., positive=False, nonneg=False, *,
+               within: tuple[float, float]) -> float:
+        """A finite number inside ``within`` (inclusive): every parameter has its physical bounds."""
         v = self.get(key, default)
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise self.err(key, f"expected a number, got {v!r}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:
+            raise self.err(key, "out of range") from None
         if not math.isfinite(v):
             raise self.err(key, "must be finite")
         if positive and v <= 0.0:
             raise self.err(key, f"must be > 0, got {v:g}")
         if nonneg and v < 0.0:
             raise self.err(key, f"must be >= 0, got {v:g}")
+        lo, hi = within
+        if not lo <= v <= hi:
+            raise self.err(key, f"must be within [{lo:g}, {hi:g}], got {v:g}")
         return v
 
-    def integer(self, key: str, default: Any = ..., positive=False) -> int:
+    def integer(self, key: str, default: Any = ..., positive=False, *, within: tuple[int, int]) -> int:
         v = self.get(key, default)
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.err(key, f"expected a whole number, got {v!r}")
         if positive and v <= 0:
             raise self.err(key, f"must be > 0, got {v}")
+        lo, hi = within
+        if not lo <= v <= hi:
+            raise self.err(key, f"must be within [{lo}, {hi}], got {v}")
         return v
 
     def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
@@ -71,7 +79,7 @@ class Table:
             raise self.err(key, f"expected true or false, got {v!r}")
         return v
 
-    def vec3(self, key: str, default: Any = ..., positive=False) -> Vec3:
+    def vec3(self, key: str, default: Any = ..., positive=False, *, within: tuple[float, float]) -> Vec3:
         v = self.get(key, default)
         if not isinstance(v, list | tuple) or len(v) != 3:
             raise self.err(key, f"expected a list of 3 numbers, got {v!r}")
@@ -81,6 +89,8 @@ class Table:
                 raise self.err(key, f"expected a list of 3 finite numbers, got {v!r}")
             if positive and x <= 0:
                 raise self.err(key, f"every entry must be > 0, got {v!r}")
+            if not within[0] <= x <= within[1]:
+                raise self.err(key, f"every entry must be within [{within[0]:g}, {within[1]:g}], got {v!r}")
             out.append(float(x))
         return (out[0], out[1], out[2])
 
@@ -104,15 +114,14 @@ def read_toml(path: str | Path | None, default_name: str, text: str | None = Non
         text = resources.files("fcstack.data").joinpath(default_name).read_text()
         label = f"<built-in {default_name}>"
     else:
-        p = Path(path)
+        label = str(path)
         try:
-            text = p.read_text()
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: no such file") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise ConfigError(f"{p}: cannot read: {e}") from None
-        label = str(p)
+            text = read_input_file(path).decode("utf-8")
+        except UnicodeDecodeError:
+            raise ConfigError(f"{label}: not UTF-8 text") from None
     try:
         return tomllib.loads(text), text, label
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{label}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{label}: not valid TOML: nested too deeply") from None

@@ -21,6 +21,9 @@ class NavLimits:
     rate_rad_s: float = 35.0  # 2000 deg/s, a common gyro full scale
 
 
+DEFAULT_NAV_LIMITS = NavLimits()
+
+
 @dataclass(frozen=True, slots=True)
 class Vehicle:
     name: str
@@ -38,7 +41,7 @@ class Vehicle:
     motor_zeta: float
     motor_wn_rad_s: float
     cdv: float  # N s^2/m^2
-    nav_limits: NavLimits = NavLimits()
+    nav_limits: NavLimits = DEFAULT_NAV_LIMITS
     source_text: str = field(default="", repr=False, compare=False)
 
     @property

@@ -21,7 +21,7 @@ from dataclasses import dataclass, fields
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.core.params import NavLimits
+from fcstack.core.params import DEFAULT_NAV_LIMITS, NavLimits
 from fcstack.core.types import NavSample
 from fcstack.core.wire import QUAT_NORM_TOL
 
@@ -72,7 +72,7 @@ class NavAssembler:
     __slots__ = ("counters", "_att", "_pos", "_rep_att", "_rep_pos", "_newest_ms", "_last_ms", "_bad_ms",
                  "_pos_max", "_vel_max", "_rate_max")
 
-    def __init__(self, limits: NavLimits = NavLimits()) -> None:
+    def __init__(self, limits: NavLimits = DEFAULT_NAV_LIMITS) -> None:
         self.counters = NavCounters()
         self._pos_max, self._vel_max, self._rate_max = limits.position_m, limits.velocity_m_s, limits.rate_rad_s
         self.reset()

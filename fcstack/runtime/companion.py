@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.core.controller import Controller
-from fcstack.core.params import NavLimits
+from fcstack.core.params import DEFAULT_NAV_LIMITS, NavLimits
 from fcstack.core.taps import NO_TAP, FlightTap
 from fcstack.core.types import NavSample, Reference
 from fcstack.core.wire import (
@@ -112,7 +112,7 @@ class Companion:
         codec: MavlinkCodec | None = None,
         lockstep: bool | None = None,
         tap: FlightTap = NO_TAP,
-        nav_limits: NavLimits = NavLimits(),
+        nav_limits: NavLimits = DEFAULT_NAV_LIMITS,
     ):
         self.controller, self.reference, self.duration_s = controller, reference, duration_s
         self.omega_max = omega_max_rad_s

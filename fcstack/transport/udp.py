@@ -140,6 +140,8 @@ def open_udp_out(name: str, host: str, port: int) -> UdpTransport:
     sock = socket.socket(family, socket.SOCK_DGRAM)
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _UDP_RCVBUF)
+        # The ephemeral port is taken now (the kernel would at the first send), so it is known at once.
+        sock.bind(("::" if family == socket.AF_INET6 else "0.0.0.0", 0))
         sock.setblocking(False)
     except OSError as exc:
         sock.close()

@@ -64,7 +64,7 @@ def test_load_key_rejects_anything_else(tmp_path, content):
 
 
 def test_load_key_missing_file(tmp_path):
-    with pytest.raises(ConfigError, match="No such file"):
+    with pytest.raises(ConfigError, match="no such file"):
         load_key(tmp_path / "nope.key")
 
 

@@ -317,7 +317,7 @@ def test_a_burst_of_10000_datagrams_in_one_second():
     assert nav["non_finite"] == 2 * per_kind and nav["bad_quaternion_norm"] == per_kind
     assert nav["poisoned"] >= 2 * per_kind
     # Noise, CRC and the two truncations; a cut frame and the datagram after it may count once together.
-    assert link["crc_errors"] + link["parse_errors"] >= 0.9 * 4 * per_kind
+    assert link["crc_errors"] + link["parse_errors"] + link["truncated"] >= 0.9 * 4 * per_kind
     assert cpu_s < 5.0  # the whole 1.5 s flight with its 10,000 extra datagrams, both ends
 
 

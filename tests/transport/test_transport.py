@@ -68,17 +68,21 @@ def test_tcp_connection_refused_is_a_link_error():
 # ------------------------------------------------------------------------------------------- UDP
 
 
-def test_udpin_talks_to_the_first_sender_and_drops_others():
+def test_udpin_serves_the_sender_it_is_bound_to_and_drops_others():
     with open_link("udpin:127.0.0.1:0") as board:
         port = board.local_address[1]
-        assert isinstance(board, UdpTransport) and board.peer is None
+        assert isinstance(board, UdpTransport) and board.peer is None and board.datagrams
         board.send(b"nobody to talk to yet")
         assert board.dropped_no_peer == 1
         with open_link(f"udpout:127.0.0.1:{port}") as companion, socket.socket(
             socket.AF_INET, socket.SOCK_DGRAM
         ) as stranger:
+            stranger.sendto(b"first, but no handshake", ("127.0.0.1", port))
+            assert board.recv(1.0) == b"first, but no handshake"  # delivered, not bound
             companion.send(b"hello")
             assert board.recv(1.0) == b"hello"
+            assert board.peer is None
+            board.bind_sender()  # the caller found a handshake in that datagram
             assert board.peer[1] == companion.local_address[1]
             stranger.sendto(b"intruder", ("127.0.0.1", port))
             companion.send(b"again")
@@ -86,6 +90,22 @@ def test_udpin_talks_to_the_first_sender_and_drops_others():
             assert board.dropped_foreign == 1
             board.send(b"reply")
             assert companion.recv(1.0) == b"reply"
+            board.release_peer()
+            stranger.sendto(b"now heard", ("127.0.0.1", port))
+            assert board.recv(1.0) == b"now heard"
+
+
+def test_udpout_hears_only_the_address_it_sends_to():
+    with open_link("udpin:127.0.0.1:0") as board, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger:
+        port = board.local_address[1]
+        with open_link(f"udpout:127.0.0.1:{port}") as companion:
+            companion.send(b"hello")
+            assert board.recv(1.0) == b"hello"
+            board.bind_sender()
+            stranger.sendto(b"forged heartbeat", ("127.0.0.1", companion.local_address[1]))
+            board.send(b"genuine")
+            assert companion.recv(1.0) == b"genuine"
+            assert companion.recv(0.1) == b"" and companion.dropped_foreign == 1
 
 
 def test_recv_timeout_returns_empty_without_spinning():
