@@ -8,11 +8,12 @@ from fcstack.params import Gains, Scenario, Vehicle, load_scenario
 from fcstack.sim import RunResult, case_a_metrics, case_b_metrics, run_scenario
 
 CASE_SCENARIOS = {"A": "case-a", "B": "case-b", "C": "case-b"}
+_CUT_KEYS = ("cut_roll_pitch_steps", "cut_yaw_steps", "cut_thrust_steps")
 _A_QUAT_KEYS = ("xi_final", "xi_max_10_20", "pitch_err_max_deg_10_20", "motor_max_rad_s", "saturated_steps",
-                "diverged")
+                *_CUT_KEYS, "diverged")
 _A_EULER_KEYS = ("diverged", "diverged_at_s", "xi_max_5_20")
 _B_KEYS = ("pos_err_rms_m", "pos_err_max_m", "vel_err_rms_m_s", "xi_max", "motor_max_rad_s", "saturated_steps",
-           "diverged")
+           *_CUT_KEYS, "diverged")
 
 
 def _pick(m: dict, keys) -> dict:

@@ -106,6 +106,7 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
         "gains": str(gains_path) if gains_path else "as logged",
         "missing_reference": missing_ref,
         "saturated_steps": ctrl.motors.saturated_count,
+        "desaturation_cuts": ctrl.motors.cut_steps(),
     }
     if out_path is not None:
         out["written"] = str(out_path)

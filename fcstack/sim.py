@@ -67,6 +67,7 @@ class RunResult:
     trace: Trace
     saturated_steps: int
     nonfinite: bool
+    cut_steps: dict = field(default_factory=dict)  # steps that cut roll_pitch, yaw, thrust (motors.CUT_LEVELS)
 
     @property
     def commands(self) -> list:
@@ -126,7 +127,8 @@ def run_scenario(
             nonfinite = True
             break
         world.advance(cmd)
-    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite)
+    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite,
+                     ctrl.motors.cut_steps())
 
 
 # --- figures of merit ----------------------------------------------------------------------------------
@@ -177,6 +179,7 @@ def case_a_metrics(r: RunResult) -> dict:
         "pitch_err_max_deg_10_20": max(pitch_err, default=math.nan),
         "motor_max_rad_s": max(max(c) for c in r.commands),
         "saturated_steps": r.saturated_steps,
+        **{f"cut_{k}_steps": v for k, v in r.cut_steps.items()},
         "diverged": div,
         "diverged_at_s": at,
     }
@@ -196,6 +199,7 @@ def case_b_metrics(r: RunResult) -> dict:
         "xi_max": max(tr.xi),
         "motor_max_rad_s": max(max(c) for c in r.commands),
         "saturated_steps": r.saturated_steps,
+        **{f"cut_{k}_steps": v for k, v in r.cut_steps.items()},
         "diverged": div,
         "diverged_at_s": at,
     }

@@ -9,6 +9,26 @@ from fcstack.params import load_gains, load_scenario, load_vehicle
 from fcstack.sim import case_a_metrics, case_b_metrics, run_scenario
 
 
+# The paper gains' figures as published in the README: no later change (feedforward, desaturation) may move
+# them while no motor saturates. rel 1e-9 allows for another libm, not for another algorithm.
+PAPER_FIGURES = {
+    "A": {"xi_final": 1.4401787223626435e-07, "xi_max_10_20": 2.8862288390504385e-05,
+          "pitch_err_max_deg_10_20": 0.6156282368288147, "motor_max_rad_s": 596.3599853515625},
+    "B": {"pos_err_rms_m": 1.1396034846073686, "pos_err_max_m": 2.2938933662304253,
+          "vel_err_rms_m_s": 0.34794411104561557, "xi_max": 0.010896641082028265,
+          "motor_max_rad_s": 530.8385620117188},
+    "C-traditional": {"pos_err_rms_m": 1.2888469231901987, "pos_err_max_m": 2.7753602065066114,
+                      "vel_err_rms_m_s": 0.42358405629785834, "xi_max": 0.013053255551054311,
+                      "motor_max_rad_s": 528.3201904296875},
+}
+
+
+def assert_figures(got: dict, key: str) -> None:
+    assert {k: got[k] for k in PAPER_FIGURES[key]} == pytest.approx(PAPER_FIGURES[key], rel=1e-9, abs=0.0)
+    assert got["saturated_steps"] == 0
+    assert got["cut_roll_pitch_steps"] == got["cut_yaw_steps"] == got["cut_thrust_steps"] == 0
+
+
 @pytest.fixture(scope="module")
 def vg():
     return load_vehicle(), load_gains()
@@ -22,6 +42,7 @@ def test_case_a_quaternion_tracks_through_90_deg_and_euler_baseline_diverges(vg)
     assert not q["diverged"]
     assert q["saturated_steps"] == 0
     assert q["motor_max_rad_s"] < vg[0].omega_max_rad_s
+    assert_figures(q, "A")
     assert e["diverged"] and e["diverged_at_s"] is not None
     # every quaternion along the way is a unit quaternion
     assert all(abs(sum(x * x for x in qq) - 1.0) < 1e-12 for qq in runs["quaternion"].trace.q)
@@ -45,6 +66,7 @@ def test_case_b_bounds(vg):
     assert summary["pos_err_max_m"] < 3.0
     assert summary["xi_max"] < 0.05
     assert summary["saturated_steps"] == 0
+    assert_figures(summary, "B")
 
 
 @pytest.mark.long
@@ -64,6 +86,8 @@ def test_case_c_improved_beats_traditional(vg):
     assert not imp["diverged"] and not trad["diverged"]
     assert imp["pos_err_rms_m"] < trad["pos_err_rms_m"]
     assert imp["vel_err_rms_m_s"] < trad["vel_err_rms_m_s"]
+    assert_figures(imp, "B")
+    assert_figures(trad, "C-traditional")
 
 
 def test_hover_with_trim_speeds_stays_put(vg):

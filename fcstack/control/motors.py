@@ -5,10 +5,13 @@ Gyroscopic sign: with the rotor spin directions that eq. 10's yaw row implies (r
 eq. 12 prints. The plant and this allocation both use the physical sign, so eq. 43 becomes
 Omega^2 = L^-1 (M_com - M_G, T_com). The term is about 1e-4 N m on the paper's vehicle.
 
-Saturation: eq. 43 can ask for negative or over-limit Omega^2. The allocation keeps collective thrust
-first, then roll/pitch torque, then yaw torque: it scales the yaw part down as far as needed to fit
-[0, Omega_max^2], then the roll/pitch part, then clips thrust. The output is never negative, NaN or
-above Omega_max.
+Desaturation: eq. 43 can ask for negative or over-limit Omega^2. The allocation then keeps, in this
+order (PX4's mixer order), the roll/pitch moment, the yaw moment, the collective thrust, all in Omega^2
+space where eq. 10 is linear. Per motor w_i = t + rp_i + s_y yaw_i with rp_i in [-a, a],
+a = |Mx'| + |My'| (scaled by s_rp = W / 2a, direction kept, when 2a > W = Omega_max^2); s_y the
+largest share of the yaw moment in [0, 1] that still fits beside them; the thrust t the command moved
+into the one interval where every motor fits (lowered near Omega_max, raised near 0). Each level
+that was cut is counted. The output is never negative, NaN or above Omega_max.
 """
 
 from __future__ import annotations
@@ -53,19 +56,15 @@ def rotor_wrench(v: Vehicle, rotor_rad_s) -> tuple[Vec3, float]:
     return (mx, my, mz), v.kt * (w[0] + w[1] + w[2] + w[3])
 
 
-def _max_scale(base, delta, hi: float) -> float:
-    """Largest s in [0, 1] with 0 <= base + s delta <= hi, for base already inside."""
-    s = 1.0
-    for b, d in zip(base, delta):
-        if d > 0.0 and b + d > hi:
-            s = min(s, (hi - b) / d)
-        elif d < 0.0 and b + d < 0.0:
-            s = min(s, -b / d)
-    return max(0.0, s)
+CUT_LEVELS = ("roll_pitch", "yaw", "thrust")  # priority order, highest first
 
 
 class MotorAllocation:
-    """(M_com, T_com) -> Omega_1..4 in rad/s, with the priorities above; counts saturated calls."""
+    """(M_com, T_com) -> Omega_1..4 in rad/s with attitude-first desaturation.
+
+    ``saturated``: the last call could not deliver (M_com, T_com) exactly; ``cut``: which priority
+    levels it cut (roll_pitch, yaw, thrust); ``saturated_count`` and ``cut_counts`` count calls.
+    """
 
     def __init__(self, vehicle: Vehicle):
         k = math.sqrt(2.0) / 4.0 * vehicle.diagonal_m * vehicle.kt
@@ -73,13 +72,18 @@ class MotorAllocation:
         self.jr = vehicle.rotor_inertia_kg_m2
         self.omega_max = vehicle.omega_max_rad_s
         self.w_max = vehicle.omega_max_rad_s ** 2
-        self.saturated = False
-        self.saturated_count = 0
         self.omega = [0.0, 0.0, 0.0, 0.0]
+        self.reset()
 
     def reset(self) -> None:
         self.saturated = False
         self.saturated_count = 0
+        self.cut = [False, False, False]
+        self.cut_counts = [0, 0, 0]
+
+    def cut_steps(self) -> dict[str, int]:
+        """How many calls cut each priority level, by name (for summaries)."""
+        return dict(zip(CUT_LEVELS, self.cut_counts))
 
     def allocate(self, m_com: Vec3, thrust_n: float, omega_body: Vec3, rotor_rad_s) -> list[float]:
         mg = gyroscopic_moment(self.jr, omega_body, rotor_rad_s)
@@ -88,35 +92,67 @@ class MotorAllocation:
         mz = m_com[2] * self.inv_kd4
         wt = thrust_n * self.inv_kt4 if thrust_n > 0.0 else 0.0
         w_max = self.w_max
-        sat = False
-        if not (math.isfinite(mx) and math.isfinite(my) and math.isfinite(mz) and math.isfinite(wt)):
-            mx = my = mz = 0.0
-            wt = 0.0 if not math.isfinite(wt) else wt
-            sat = True
-        if wt > w_max:
-            wt, sat = w_max, True
-        # Anything this large saturates anyway; capping it keeps 0 * inf out of the scaling below.
+        cut = self.cut
+        cut[0] = cut[1] = cut[2] = False
+        if not (math.isfinite(mx) and math.isfinite(my)):
+            mx = my = 0.0
+            cut[0] = True
+        if not math.isfinite(mz):
+            mz, cut[1] = 0.0, True
+        if not math.isfinite(wt):
+            wt, cut[2] = 0.0, True
+        # Anything this large saturates anyway; capping it keeps inf - inf out of the sums below.
         lim = 4.0 * w_max
+        if wt > lim:
+            wt = lim
         big = max(abs(mx), abs(my))
         if big > lim:
-            mx, my, sat = mx * (lim / big), my * (lim / big), True
+            mx, my = mx * (lim / big), my * (lim / big)
         if abs(mz) > lim:
-            mz, sat = math.copysign(lim, mz), True
-        base = (wt, wt, wt, wt)
+            mz = math.copysign(lim, mz)
         rp = [_SX[i] * mx + _SY[i] * my for i in range(4)]
         yaw = [_SZ[i] * mz for i in range(4)]
-        full = [base[i] + rp[i] + yaw[i] for i in range(4)]
+        full = [wt + rp[i] + yaw[i] for i in range(4)]
         if min(full) < 0.0 or max(full) > w_max:
-            sat = True
-            s_rp = _max_scale(base, rp, w_max)
-            with_rp = [base[i] + s_rp * rp[i] for i in range(4)]
-            s_yaw = _max_scale(with_rp, yaw, w_max) if s_rp == 1.0 else 0.0
-            full = [with_rp[i] + s_yaw * yaw[i] for i in range(4)]
+            full = self._desaturate(rp, yaw, mz, wt)
         out = self.omega
         for i in range(4):
             w = full[i]
             out[i] = 0.0 if w <= 0.0 else (self.omega_max if w >= w_max else math.sqrt(w))
+        sat = cut[0] or cut[1] or cut[2]
         self.saturated = sat
         if sat:
             self.saturated_count += 1
+            for j in range(3):
+                if cut[j]:
+                    self.cut_counts[j] += 1
         return out
+
+    def _desaturate(self, rp: list[float], yaw: list[float], mz: float, wt: float) -> list[float]:
+        """The per-motor Omega^2 that keeps roll/pitch, then yaw, then thrust (module docstring)."""
+        w_max, cut = self.w_max, self.cut
+        # 1. roll/pitch: rp spans [-a, a]; it fits beside some thrust iff 2a <= W, else scale it down.
+        a = max(rp) if max(rp) > -min(rp) else -min(rp)
+        if 2.0 * a > w_max:
+            s = w_max / (2.0 * a)
+            rp = [s * x for x in rp]
+            cut[0] = True
+        # 2. yaw: the motors spinning one way (+yaw_i) rise by s |mz|, the others fall by as much; only
+        # a rising motor against a falling one can exceed the span W.
+        if mz != 0.0:
+            hi_up = max(rp[i] for i in range(4) if yaw[i] > 0.0)
+            lo_down = min(rp[i] for i in range(4) if yaw[i] < 0.0)
+            s = (w_max - (hi_up - lo_down)) / (2.0 * abs(mz))
+            if s < 1.0:
+                s = 0.0 if s < 0.0 else s
+                yaw = [s * x for x in yaw]
+                cut[1] = True
+        u = [rp[i] + yaw[i] for i in range(4)]
+        # 3. thrust: into [-min u, W - max u], never empty after steps 1 and 2.
+        t_lo, t_hi = -min(u), w_max - max(u)
+        t = wt
+        if t < t_lo:
+            t, cut[2] = t_lo, True
+        elif t > t_hi:
+            t, cut[2] = t_hi, True
+        return [t + u[i] for i in range(4)]

@@ -4,7 +4,8 @@ Position outer -> position inner -> position allocation -> attitude outer -> att
 allocation. Structure "improved" feeds each inner loop's inversion with the outer loop's command
 (nominal + correction); "traditional" feeds it the nominal value, and then the position allocation
 is run twice: on the nominal force (the attitude loop's nominal) and on the commanded force (its
-command). Integrators hold while the previous command saturated a motor (no wind-up).
+command). Integrators hold while the previous command saturated a motor (no wind-up), whichever
+priority level the motor allocation had to cut.
 """
 
 from __future__ import annotations
@@ -130,5 +131,7 @@ class TlcController:
             "moment_nom_n_m": list(ai.m_nom),
             "moment_com_n_m": list(ai.m_com),
             "motor_cmd_rad_s": list(self.last_rad_s),
+            "desat_cut": [int(c) for c in self.motors.cut],  # roll_pitch, yaw, thrust cut this step
+            "desat_cut_counts": list(self.motors.cut_counts),
             "saturated": self.motors.saturated,
         }

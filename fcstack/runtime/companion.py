@@ -290,6 +290,7 @@ class Companion:
             "commands_suppressed": st.commands_suppressed,
             "repeats_answered": st.repeats_answered,
             "saturated_steps": getattr(getattr(self.controller, "motors", None), "saturated_count", 0),
+            "desaturation_cuts": self.controller.motors.cut_steps() if hasattr(self.controller, "motors") else {},
             "link": self.codec.counters.as_dict(),
             "nav_rejected": self.nav.counters.as_dict(),
             "events": st.events,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import assume, example, given
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fcstack.control.motors import (
@@ -81,14 +81,17 @@ def test_allocation_cases_without_gyroscopic_term(vectors):
             assert all(0.0 <= x <= VEHICLE.omega_max_rad_s for x in out)
 
 
-def test_saturated_vector_case_keeps_thrust_and_scales_roll(vectors):
+def test_saturated_vector_case_keeps_roll_and_raises_thrust(vectors):
+    """1.5 N m of roll at 5 N asks for negative Omega^2: the roll moment fits beside more thrust, so it is kept
+    and the thrust rises just enough for the low motors to reach 0."""
     c = next(c for c in cases(vectors, "allocation") if c["any_negative"])
-    out = MotorAllocation(VEHICLE).allocate(tuple(c["M_com"]), c["T_com"], (0.0, 0.0, 0.0), [0.0] * 4)
+    alloc = MotorAllocation(VEHICLE)
+    out = alloc.allocate(tuple(c["M_com"]), c["T_com"], (0.0, 0.0, 0.0), [0.0] * 4)
     got = achieved(out)
-    close(got[3], c["T_com"], 1e-12)
-    assert min(out) == 0.0
-    assert 0.0 < got[0] < c["M_com"][0]
-    close(got[1:3], [0.0, 0.0], 1e-12)
+    close(got[:3], c["M_com"], 1e-12)
+    assert got[3] > c["T_com"]
+    close(min(out), 0.0, 1e-6)
+    assert alloc.cut == [False, False, True] and alloc.cut_counts == [0, 0, 1]
 
 
 def test_gyroscopic_moment_eq11(vectors):
@@ -170,34 +173,113 @@ def test_unsaturated_equals_exact_inverse(m_com, t_com, omega_body):
         assert alloc.saturated
 
 
-@given(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(0.05, 50.0).map(lambda x: x), st.booleans(),
-       st.floats(15.0, 40.0))
-def test_yaw_gives_first(mx, my, mz_abs, negative, t_com):
-    """Roll/pitch and thrust fit, yaw does not: thrust and roll/pitch torque are delivered exactly."""
-    mz = -mz_abs if negative else mz_abs
-    li = np.array(allocation_inverse(VEHICLE))
-    rp = li @ np.array([mx, my, 0.0, t_com])
-    assume(rp.min() >= 0.0 and rp.max() <= W_MAX)
-    full = li @ np.array([mx, my, mz, t_com])
-    assume(full.min() < 0.0 or full.max() > W_MAX)
+# Attitude-first desaturation: roll/pitch first, then yaw, then thrust (PX4's mixer order).
+
+K4 = 4.0 * math.sqrt(2.0) / 4.0 * VEHICLE.diagonal_m * VEHICLE.kt  # N m per unit of per-motor Omega^2
+KD4 = 4.0 * VEHICLE.kd
+MARGIN = 1e-7 * W_MAX  # keep the property tests off the exact feasibility boundary
+
+
+def per_motor(mx, my, mz, t):
+    """L^-1 (M, T): Omega^2 per motor, written out from eq. 10's sign pattern (not the allocation's code)."""
+    return np.array(allocation_inverse(VEHICLE)) @ np.array([mx, my, mz, t])
+
+
+def span(w) -> float:
+    return float(np.max(w) - np.min(w))
+
+
+moments = st.tuples(st.floats(-10.0, 10.0), st.floats(-10.0, 10.0), st.floats(-1.5, 1.5))
+speeds = st.tuples(*[st.floats(0.0, VEHICLE.omega_max_rad_s)] * 4)
+
+
+@given(moments, st.floats(0.0, 120.0), st.tuples(plausible, plausible, plausible), speeds)
+@example((1.5, 0.0, 0.0), 5.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+@example((0.0, 0.0, 1.2), 100.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+@example((8.0, -6.0, 0.5), 60.0, (1.0, -2.0, 0.5), (900.0, 100.0, 500.0, 700.0))
+def test_desaturation_priorities(m_com, t_com, omega_body, prev):
+    """Roll/pitch exact whenever some thrust lets them fit; yaw exact whenever it fits beside them; thrust
+    exact whenever everything fits; what is cut keeps its direction and only shrinks; motors in range."""
+    mg = np.array(gyroscopic_moment(VEHICLE.rotor_inertia_kg_m2, omega_body, prev))
+    want = np.array([m_com[0] - mg[0], m_com[1] - mg[1], m_com[2] - mg[2], t_com])  # what the rotors must give
     alloc = MotorAllocation(VEHICLE)
-    got = achieved(alloc.allocate((mx, my, mz), t_com, (0.0, 0.0, 0.0), [0.0] * 4))
-    assert alloc.saturated
-    close(got[[0, 1, 3]], [mx, my, t_com], 1e-9)
-    assert 0.0 <= got[2] / mz < 1.0  # yaw reduced, never reversed
+    out = alloc.allocate(m_com, t_com, omega_body, prev)
+    assert all(math.isfinite(x) and 0.0 <= x <= VEHICLE.omega_max_rad_s for x in out)
+    got = achieved(out)
+    tol_m = 1e-9 * K4 * W_MAX
+    rp_span = span(per_motor(want[0], want[1], 0.0, 0.0))
+    if rp_span <= W_MAX - MARGIN:
+        close(got[:2], want[:2], tol_m, "roll/pitch feasible but not delivered")
+        assert not alloc.cut[0]
+        att_span = span(per_motor(*want[:3], 0.0))
+        if att_span <= W_MAX - MARGIN:
+            close(got[2], want[2], tol_m)
+            assert not alloc.cut[1]
+            fits = (per_motor(*want) >= 0.0).all() and (per_motor(*want) <= W_MAX).all()
+            if fits:
+                close(got[3], t_com, 1e-9 * t_com)
+                assert not alloc.saturated
+        elif att_span >= W_MAX + MARGIN:
+            assert alloc.cut[1] and 0.0 <= got[2] / want[2] < 1.0
+            close(span(np.square(out)), W_MAX, 1e-6)  # yaw uses every bit of span left
+    elif rp_span >= W_MAX + MARGIN:
+        assert alloc.cut[0]
+        s = np.dot(got[:2], want[:2]) / np.dot(want[:2], want[:2])
+        assert 0.0 < s < 1.0
+        close(got[:2], s * want[:2], tol_m)  # direction kept
+        close(s, W_MAX / rp_span, 1e-9)  # scaled only as far as needed
+    assert alloc.saturated == any(alloc.cut)
+    assert alloc.cut_counts == [int(c) for c in alloc.cut]
 
 
-@given(st.floats(-20.0, 20.0), st.floats(-20.0, 20.0), st.floats(-1.0, 1.0), st.floats(1.0, 100.0))
-def test_thrust_kept_before_roll_pitch(mx, my, mz, t_com):
-    """When roll/pitch do not fit either, the thrust is still exact and roll/pitch only shrink."""
-    li = np.array(allocation_inverse(VEHICLE))
-    rp = li @ np.array([mx, my, 0.0, t_com])
-    assume(rp.min() < 0.0 or rp.max() > W_MAX)
-    got = achieved(MotorAllocation(VEHICLE).allocate((mx, my, mz), t_com, (0.0, 0.0, 0.0), [0.0] * 4))
-    close(got[3], t_com, 1e-9)
-    s = np.dot(got[:2], [mx, my]) / np.dot([mx, my], [mx, my])
-    assert -1e-9 <= s < 1.0
-    close(got[:2], s * np.array([mx, my]), 1e-9)
+def lexicographic_oracle(rp, yaw, t_com):
+    """(s_rp, s_yaw, t) by three linear programs: max s_rp; then max s_yaw; then t nearest t_com."""
+    from scipy.optimize import linprog
+
+    a_ub = np.vstack([np.column_stack([rp, yaw, np.ones(4)]), -np.column_stack([rp, yaw, np.ones(4)])])
+    b_ub = np.concatenate([np.full(4, W_MAX), np.zeros(4)])
+    free = (None, None)
+    r1 = linprog([-1.0, 0.0, 0.0], a_ub, b_ub, bounds=[(0, 1), (0, 1), free])
+    s1 = r1.x[0] - 1e-9
+    r2 = linprog([0.0, -1.0, 0.0], a_ub, b_ub, bounds=[(s1, 1), (0, 1), free])
+    s2 = r2.x[1] - 1e-9
+    lo = linprog([0.0, 0.0, 1.0], a_ub, b_ub, bounds=[(s1, 1), (s2, 1), free]).x[2]
+    hi = linprog([0.0, 0.0, -1.0], a_ub, b_ub, bounds=[(s1, 1), (s2, 1), free]).x[2]
+    return r1.x[0], r2.x[1], min(max(t_com, lo), hi)
+
+
+@settings(max_examples=60)
+@given(moments, st.floats(0.0, 120.0))
+def test_desaturation_matches_a_lexicographic_linear_program(m_com, t_com):
+    rp = per_motor(m_com[0], m_com[1], 0.0, 0.0)
+    yaw = per_motor(0.0, 0.0, m_com[2], 0.0)
+    wt = t_com / (4.0 * VEHICLE.kt)
+    s_rp, s_yaw, t = lexicographic_oracle(rp, yaw, wt)
+    got = achieved(MotorAllocation(VEHICLE).allocate(m_com, t_com, (0.0, 0.0, 0.0), [0.0] * 4))
+    want = [s_rp * m_com[0], s_rp * m_com[1], s_yaw * m_com[2], t * 4.0 * VEHICLE.kt]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-6 * max(1.0, max(abs(x) for x in want)))
+
+
+def test_full_thrust_keeps_roll_pitch_authority():
+    """Thrust asked beyond the motors' limit: the thrust gives way so that roll and yaw are still delivered."""
+    alloc = MotorAllocation(VEHICLE)
+    m_com = (0.8, -0.3, 0.05)
+    got = achieved(alloc.allocate(m_com, 200.0, (0.0, 0.0, 0.0), [0.0] * 4))
+    close(got[:3], m_com, 1e-9)
+    assert got[3] < 4.0 * VEHICLE.kt * W_MAX
+    assert alloc.cut == [False, False, True]
+
+
+def test_cut_counters_count_each_level():
+    alloc = MotorAllocation(VEHICLE)
+    alloc.allocate((0.0, 0.0, 0.0), 20.0, (0.0, 0.0, 0.0), [0.0] * 4)  # fits
+    alloc.allocate((20.0, 0.0, 0.0), 50.0, (0.0, 0.0, 0.0), [0.0] * 4)  # roll cannot fit
+    assert alloc.cut == [True, False, True]  # a scaled roll moment spans all motors: one thrust is left
+    alloc.allocate((0.0, 0.0, 3.0), 50.0, (0.0, 0.0, 0.0), [0.0] * 4)  # yaw cannot fit
+    assert alloc.cut == [False, True, True]
+    alloc.allocate((0.0, 0.0, 0.0), 150.0, (0.0, 0.0, 0.0), [0.0] * 4)  # thrust cannot fit
+    assert alloc.cut_counts == [1, 1, 3] and alloc.saturated_count == 3
+    assert alloc.cut == [False, False, True]
 
 
 def test_thrust_above_the_limit_is_clipped_and_counted():
