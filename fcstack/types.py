@@ -41,8 +41,12 @@ class Reference:
     """What the vehicle should do at one instant.
 
     Position mode: ``pos_ned_m`` (the nominal path P_nom), ``vel_ned_m_s`` (its analytic derivative,
-    used for error figures and, when enabled, as v_nom), ``yaw_rad`` (None: face the direction of
-    travel, eq. 60). Attitude mode: ``euler_rad`` (roll, pitch, yaw) and a constant ``thrust_n``.
+    used for error figures and, when enabled, as v_nom), ``acc_ned_m_s2`` and ``jerk_ned_m_s3`` (its
+    higher derivatives where the trajectory knows them, None where it does not), ``yaw_rad`` (None:
+    face the direction of travel, eq. 60) and ``yaw_rate_rad_s`` (None: not known). With the gains'
+    ``analytic_reference_derivatives`` the controller uses each supplied derivative in place of the
+    pseudo-differentiator that would estimate it. Attitude mode: ``euler_rad`` (roll, pitch, yaw) and a
+    constant ``thrust_n``.
     """
 
     pos_ned_m: Vec3 = (0.0, 0.0, 0.0)
@@ -50,3 +54,6 @@ class Reference:
     yaw_rad: float | None = None
     euler_rad: Vec3 | None = None
     thrust_n: float = 0.0
+    acc_ned_m_s2: Vec3 | None = None
+    jerk_ned_m_s3: Vec3 | None = None
+    yaw_rate_rad_s: float | None = None

@@ -44,15 +44,20 @@ class AttitudeOuter:
         self.omega_nom: Vec3 = (0.0, 0.0, 0.0)
         self.omega_com: Vec3 = (0.0, 0.0, 0.0)
 
-    def step(self, q_sen: Quat, q_com: Quat, q_nom: Quat, integrate: bool, periods: int = 1) -> Vec3:
+    def step(self, q_sen: Quat, q_com: Quat, q_nom: Quat, integrate: bool, periods: int = 1,
+             omega_nom: Vec3 | None = None) -> Vec3:
+        """``omega_nom``: the nominal rates when known analytically, in place of eq. 19 on the
+        pseudo-differentiated q_nom."""
         a, b, c, d = q_nom
         if a * q_com[0] + b * q_com[1] + c * q_com[2] + d * q_com[3] < 0.0:
             q_com = (-q_com[0], -q_com[1], -q_com[2], -q_com[3])
         if q_sen[0] * q_com[0] + q_sen[1] * q_com[1] + q_sen[2] * q_com[2] + q_sen[3] * q_com[3] < 0.0:
             q_sen = (-q_sen[0], -q_sen[1], -q_sen[2], -q_sen[3])
         self.q_com = q_com
-        q_dot = self.diff.step(q_nom, periods)
-        p, q, r = rates_from_quat_derivative(q_nom, q_dot)
+        if omega_nom is None:
+            p, q, r = rates_from_quat_derivative(q_nom, self.diff.step(q_nom, periods))
+        else:
+            p, q, r = omega_nom
         err, integ, dt = self.err, self.integ, self.dt * periods
         for i in range(4):
             err[i] = q_sen[i] - q_com[i]

@@ -44,7 +44,8 @@ class PositionInner:
     """v_in -> F_com = m dv_in/dt - K_p2 v_err - K_I2 int v_err (eqs. 51-57).
 
     v_in is the outer loop's command in the improved structure and its nominal value in the traditional
-    one; the error is always against the command.
+    one; the error is always against the command. With the reference's acceleration ``a_ref`` (and
+    velocity ``v_ref``) the derivative is a_ref + d(v_in - v_ref)/dt: only the correction is estimated.
     """
 
     def __init__(self, vehicle: Vehicle, gains: LoopGains, diff_wn: float, diff_zeta: float, dt_s: float):
@@ -62,9 +63,16 @@ class PositionInner:
         self.integ = [0.0, 0.0, 0.0]
         self.f_nom = [0.0, 0.0, 0.0]
         self.f_com = [0.0, 0.0, 0.0]
+        self.dv_in = [0.0, 0.0, 0.0]
 
-    def step(self, v_sen: Vec3, v_com, v_in, integrate: bool, periods: int = 1) -> list[float]:
-        dv = self.diff.step(v_in, periods)
+    def step(self, v_sen: Vec3, v_com, v_in, integrate: bool, periods: int = 1, a_ref: Vec3 | None = None,
+             v_ref: Vec3 | None = None) -> list[float]:
+        if a_ref is None:
+            dv = self.diff.step(v_in, periods)
+        else:
+            dc = self.diff.step([v_in[0] - v_ref[0], v_in[1] - v_ref[1], v_in[2] - v_ref[2]], periods)
+            dv = [a_ref[0] + dc[0], a_ref[1] + dc[1], a_ref[2] + dc[2]]
+        self.dv_in = dv
         dt = self.dt * periods
         for i in range(3):
             e = v_sen[i] - v_com[i]

@@ -4,7 +4,9 @@ Position outer -> position inner -> position allocation -> attitude outer -> att
 allocation. Structure "improved" feeds each inner loop's inversion with the outer loop's command
 (nominal + correction); "traditional" feeds it the nominal value, and then the position allocation
 is run twice: on the nominal force (the attitude loop's nominal) and on the commanded force (its
-command). Integrators hold while the previous command saturated a motor (no wind-up), whichever
+command). With the gains' ``analytic_reference_derivatives`` the reference's own velocity,
+acceleration, jerk and heading rate replace the pseudo-differentiators that would estimate them
+(``feedforward``); what the reference does not supply is still estimated. Integrators hold while the previous command saturated a motor (no wind-up), whichever
 priority level the motor allocation had to cut.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 from fcstack.control.attitude import AttitudeInner, AttitudeOuter
 from fcstack.control.euler import EulerAttitudeOuter
+from fcstack.control.feedforward import RateFeedforward, heading_rate
 from fcstack.control.motors import MotorAllocation
 from fcstack.control.position import PositionAllocation, PositionInner, PositionOuter
 from fcstack.params import Gains, Vehicle
@@ -51,12 +54,13 @@ class TlcController:
         self.att_outer = AttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt, g.attitude_gains_body_axes)
         self.euler_outer = EulerAttitudeOuter(g.attitude_outer, g.diff_quaternion_wn, z, dt)
         self.att_inner = AttitudeInner(vehicle, g.attitude_inner, g.diff_rate_wn, z, dt)
+        self.rate_ff = RateFeedforward(vehicle.mass_kg, vehicle.gravity_m_s2, vehicle.cdv, g.diff_quaternion_wn, z, dt)
         self.motors = MotorAllocation(vehicle)
         self.reset()
 
     def reset(self) -> None:
         for loop in (self.pos_outer, self.pos_inner, self.alloc_com, self.alloc_nom, self.att_outer,
-                     self.euler_outer, self.att_inner, self.motors):
+                     self.euler_outer, self.att_inner, self.rate_ff, self.motors):
             loop.reset()
         self.q_com: Quat = (1.0, 0.0, 0.0, 0.0)
         self.q_nom: Quat = (1.0, 0.0, 0.0, 0.0)
@@ -74,18 +78,28 @@ class TlcController:
         periods = 1
         if self.steps:
             periods = min(MAX_GAP_PERIODS, max(1, round((t_s - self.t_s) / self.dt)))
+        omega_ff = None
         if self.mode == "position":
-            po = self.pos_outer
-            v_analytic = ref.vel_ned_m_s if self.gains.analytic_reference_derivatives else None
+            po, pi = self.pos_outer, self.pos_inner
+            ff = self.gains.analytic_reference_derivatives
+            v_analytic = ref.vel_ned_m_s if ff else None
+            a_ref = ref.acc_ned_m_s2 if ff else None
             v_com = po.step(nav.pos_ned_m, ref.pos_ned_m, v_analytic, integrate, periods)
             v_nom = po.v_nom
-            f_com = self.pos_inner.step(nav.vel_ned_m_s, v_com, v_com if self.improved else v_nom, integrate,
-                                        periods)
+            v_in = v_com if self.improved else v_nom
+            f_com = pi.step(nav.vel_ned_m_s, v_com, v_in, integrate, periods, a_ref, ref.vel_ned_m_s)
             q_com, thrust = self.alloc_com.step(f_com, v_com, v_nom, ref.yaw_rad)
             if self.improved:
                 q_nom = q_com
             else:
-                q_nom, _ = self.alloc_nom.step(self.pos_inner.f_nom, v_nom, v_nom, ref.yaw_rad)
+                q_nom, _ = self.alloc_nom.step(pi.f_nom, v_nom, v_nom, ref.yaw_rad)
+            if a_ref is not None and ref.jerk_ned_m_s3 is not None:
+                yaw_rate = ref.yaw_rate_rad_s if ref.yaw_rad is not None else heading_rate(
+                    v_nom, a_ref, self.gains.heading_min_speed_m_s)
+                if yaw_rate is not None:
+                    alloc, f = (self.alloc_com, f_com) if self.improved else (self.alloc_nom, pi.f_nom)
+                    omega_ff = self.rate_ff.step(f, a_ref, ref.jerk_ned_m_s3, v_in, pi.dv_in, alloc.yaw, yaw_rate,
+                                                 periods)
         else:
             q_com = same_hemisphere(quat_from_euler(*ref.euler_rad), self.q_com) if self.steps else (
                 quat_from_euler(*ref.euler_rad))
@@ -93,7 +107,7 @@ class TlcController:
         self.q_com, self.q_nom, self.thrust_n, self.t_s = q_com, q_nom, thrust, t_s
         if self.attitude_law == "quaternion":
             outer = self.att_outer
-            omega_com = outer.step(nav.q_body_to_ned, q_com, q_nom, integrate, periods)
+            omega_com = outer.step(nav.q_body_to_ned, q_com, q_nom, integrate, periods, omega_ff)
         else:
             outer = self.euler_outer
             euler_com = ref.euler_rad if ref.euler_rad is not None else euler_from_quat(q_com)
