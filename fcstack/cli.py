@@ -36,7 +36,8 @@ def print_json(obj) -> None:
 
 def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
-    p.add_argument("--gains", metavar="FILE", help="gains TOML (default: the paper's Tables 1 and 2)")
+    p.add_argument("--gains", metavar="FILE|NAME",
+                   help="gains TOML, or a built-in set: paper (Tables 1 and 2, the default) or tracking")
     if scenario:
         p.add_argument("--scenario", metavar="NAME|FILE",
                        help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file")

@@ -15,7 +15,8 @@ from typing import Any
 
 from fcstack.types import Vec3
 
-SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean")
+SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
+GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
 
 
@@ -293,8 +294,12 @@ def _loop(t: _Table, key: str) -> LoopGains:
 
 
 def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Gains:
-    """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
-    data, text, label = _read(path, "gains.toml", text, label)
+    """From ``path`` (a file, or a built-in set by name: see GAINS_NAMES), or from TOML ``text`` (e.g. a
+    log's attachment), or the built-in paper set."""
+    default = "gains.toml"
+    if text is None and path is not None and str(path) in GAINS_NAMES and not Path(path).exists():
+        path, default = None, GAINS_NAMES[str(path)]
+    data, text, label = _read(path, default, text, label)
     top = _Table(data, "", label)
     pos, att = top.table("position"), top.table("attitude")
     diff, opt = top.table("differentiator"), top.table("options", optional=True)

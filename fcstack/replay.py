@@ -28,9 +28,13 @@ def nav_from_record(d: dict) -> NavSample:
 def reference_from_record(d: dict) -> Reference:
     euler = d.get("euler_rad")
     yaw = d.get("yaw_rad")
+    acc, jerk, yaw_rate = d.get("acc_ned_m_s2"), d.get("jerk_ned_m_s3"), d.get("yaw_rate_rad_s")
     return Reference(pos_ned_m=_tuple(d["pos_ned_m"]), vel_ned_m_s=_tuple(d["vel_ned_m_s"]),
                      yaw_rad=None if yaw is None else float(yaw),
-                     euler_rad=None if euler is None else _tuple(euler), thrust_n=float(d.get("thrust_n") or 0.0))
+                     euler_rad=None if euler is None else _tuple(euler), thrust_n=float(d.get("thrust_n") or 0.0),
+                     acc_ned_m_s2=None if acc is None else _tuple(acc),
+                     jerk_ned_m_s3=None if jerk is None else _tuple(jerk),
+                     yaw_rate_rad_s=None if yaw_rate is None else float(yaw_rate))
 
 
 def controller_from_log(log, gains_path=None, structure=None) -> TlcController:

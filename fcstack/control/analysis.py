@@ -32,7 +32,7 @@ from fcstack.params import Gains, LoopGains, Vehicle
 
 SEPARATION_MIN = 3.0  # a warning below this ratio between consecutive loops' bandwidths
 _PADE_RAD_S = 90.0  # delay sections are accurate (phase error < 2 %) up to about this frequency
-_W = np.logspace(-4, 3.5, 3000)  # frequency grid for the margins, rad/s
+_W = np.logspace(-4, 3.5, 2000)  # frequency grid for the margins, rad/s
 
 
 class UnstableGainsError(ValueError):
@@ -192,7 +192,8 @@ class _Chain:
         c = np.array([c[1] for c in cols])
         b, d = self.derivative(np.zeros(self.n), k, 1.0)
         s = 1j * w
-        g = np.array([c @ np.linalg.solve(si * np.eye(self.n) - a, b) + d for si in s])
+        eye = np.eye(self.n)
+        g = np.array([c @ np.linalg.solve(si * eye - a, b) + d for si in s])
         return -g
 
 
@@ -319,10 +320,10 @@ def check_gains(vehicle: Vehicle, gains: Gains, delays: Delays = Delays(), contr
         ("D_quaternion/attitude", g.diff_quaternion_wn / max(g.attitude_outer.wn_rad_s)),
         ("D_rate/rate", g.diff_rate_wn / max(g.attitude_inner.wn_rad_s)),
     ]
-    warnings = [f"time-scale separation {name} is {r:.2f} (< {SEPARATION_MIN:g})" for name, r in seps
-                if r < SEPARATION_MIN]
+    low = SEPARATION_MIN * (1.0 - 1e-9)  # 1.2 / 0.4 is 2.9999999999999996
+    warnings = [f"time-scale separation {name} is {r:.2f} (< {SEPARATION_MIN:g})" for name, r in seps if r < low]
     warnings += [f"differentiator {name} ratio is {r:.2f} (< {SEPARATION_MIN:g}): its lag enters the loop"
-                 for name, r in diffs if r < SEPARATION_MIN]
+                 for name, r in diffs if r < low]
     return GainsReport(g.name, g.structure, delays, control_hz, tuple(loops), tuple(reports), tuple(seps),
                        tuple(diffs), tuple(warnings))
 

@@ -97,6 +97,8 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
 
+    add_gains_parser(sub, add_config)
+
 
 def dispatch(args) -> int:
     from fcstack.runtime import flight
@@ -116,4 +118,40 @@ def dispatch(args) -> int:
         from fcstack.bench import cmd_bench
 
         return cmd_bench(args)
+    if args.command == "gains":
+        return cmd_gains(args)
     raise SystemExit(f"unknown command {args.command}")
+
+
+def add_gains_parser(sub, add_config) -> None:
+    p = sub.add_parser("gains", help="check a gain set: loop margins, delay tolerance, time-scale separation",
+                       description="Gain-set tools.")
+    gsub = p.add_subparsers(dest="gains_command", metavar="ACTION", required=True)
+    q = gsub.add_parser("check", help="linearized bandwidths, margins and stability of a gain set",
+                        description="Linearize the cascade about hover with the vehicle's motor model: per loop the "
+                        "designed bandwidth and damping, the crossover and phase margin with the loop broken at its "
+                        "sensor, the extra sensor delay it tolerates; the time-scale separation between consecutive "
+                        "loops and the differentiator-to-loop ratios (warnings below 3). Exit status 0: stable; 1: the "
+                        "linearized closed loop is unstable and the gain set is refused; 2: a bad file.")
+    q.add_argument("file", metavar="FILE|NAME", help="gains TOML, or a built-in set: paper, tracking")
+    q.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
+    q.add_argument("--scenario", metavar="NAME|FILE", help="take the sensor delays and control rate from this scenario "
+                   "(default: no delays, 250 Hz)")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def cmd_gains(args) -> int:
+    import sys
+
+    from fcstack.cli import print_json
+    from fcstack.control.analysis import format_report
+    from fcstack.gains_check import gains_check, report_dict
+
+    report = gains_check(args.file, args.vehicle, args.scenario)
+    if args.json:
+        print_json(report_dict(report))
+    else:
+        print(format_report(report))
+    for w in report.warnings:
+        print(f"fcstack gains check: warning: {w}", file=sys.stderr)
+    return 0 if report.stable else 1

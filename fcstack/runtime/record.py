@@ -54,7 +54,9 @@ class Recorder:
                                  "omega_body_rad_s": s.omega_body_rad_s})
             w.write("/reference", ns, {"time_boot_ms": s.time_boot_ms, "t_s": t, "pos_ned_m": ref.pos_ned_m,
                                        "vel_ned_m_s": ref.vel_ned_m_s, "yaw_rad": ref.yaw_rad,
-                                       "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n})
+                                       "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n,
+                                       "acc_ned_m_s2": ref.acc_ned_m_s2, "jerk_ned_m_s3": ref.jerk_ned_m_s3,
+                                       "yaw_rate_rad_s": ref.yaw_rate_rad_s})
             saturated = False
             if self.controller is not None:
                 tel = self.controller.telemetry()
