@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import pytest
@@ -23,13 +24,20 @@ PAPER, TRACKING = load_gains(), load_gains("tracking")
 CASE_B = Delays(0.5, 0.2, 0.1, 0.02)
 
 
+@functools.cache
+def case_b_report(name: str):
+    """check_gains with the Case B delays, once per shipped set (a few seconds each)."""
+    return check_gains(VEHICLE, {"paper": PAPER, "tracking": TRACKING}[name], CASE_B)
+
+
 def loops(report, chain):
     return {lp.loop: lp for lp in report.loops if lp.chain == chain}
 
 
-@pytest.mark.parametrize("gains", [PAPER, TRACKING], ids=["paper", "tracking"])
-def test_shipped_sets_are_stable_with_case_b_delays(gains):
-    r = check_gains(VEHICLE, gains, CASE_B)
+@pytest.mark.parametrize("name", ["paper", "tracking"])
+def test_shipped_sets_are_stable_with_case_b_delays(name):
+    gains = {"paper": PAPER, "tracking": TRACKING}[name]
+    r = case_b_report(name)
     assert r.stable and all(c.max_real_part < 0.0 for c in r.chains)
     assert stability_problem(VEHICLE, gains, CASE_B) is None
     assert {lp.chain for lp in r.loops} == {"x/pitch", "y/roll", "z", "yaw"}
@@ -37,7 +45,7 @@ def test_shipped_sets_are_stable_with_case_b_delays(gains):
 
 
 def test_tracking_set_keeps_separation_and_has_more_rate_delay_margin_than_the_paper():
-    r, p = check_gains(VEHICLE, TRACKING, CASE_B), check_gains(VEHICLE, PAPER, CASE_B)
+    r, p = case_b_report("tracking"), case_b_report("paper")
     assert r.warnings == ()
     assert all(ratio >= 3.0 - 1e-9 for _, ratio in r.separations)
     for chain in ("x/pitch", "yaw"):
@@ -48,7 +56,7 @@ def test_tracking_set_keeps_separation_and_has_more_rate_delay_margin_than_the_p
 def test_delay_margin_agrees_with_the_eigenvalues(chain_index, loop):
     """The frequency-domain delay margin of a loop, added to that loop's sensor delay, is where the closed
     loop's eigenvalues cross into the right half-plane (5 % either side)."""
-    r = check_gains(VEHICLE, PAPER, CASE_B)
+    r = case_b_report("paper")
     chain = ["x/pitch", "y/roll", "z", "yaw"][chain_index]
     margin = loops(r, chain)[loop].delay_margin_s
     field = {"rate": "rate_s", "attitude": "attitude_s"}[loop]
