@@ -9,9 +9,11 @@ from fcstack.app.board import BoardOptions, run_board
 from fcstack.app.case import CaseOptions, run_case_command
 from fcstack.app.demo import DemoOptions, run_demo
 from fcstack.app.fly import FlyOptions, run_fly
+from fcstack.app.gains import gains_check, report_dict
 from fcstack.app.logs import info, plot_log, replay_log
 from fcstack.app.sitl import SitlOptions, run_sitl
 from fcstack.cli.output import format_case, format_summary, print_json
+from fcstack.control.analysis import format_report
 from fcstack.logs import format_info
 from fcstack.replay import format_replay
 
@@ -115,5 +117,16 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_gains(args) -> int:
+    report = gains_check(args.file, args.vehicle, args.scenario)
+    if args.json:
+        print_json(report_dict(report))
+    else:
+        print(format_report(report))
+    for w in report.warnings:
+        print(f"fcstack gains check: warning: {w}", file=sys.stderr)
+    return 0 if report.stable else 1
+
+
 HANDLERS = {"case": cmd_case, "sitl": cmd_sitl, "fly": cmd_fly, "demo": cmd_demo, "board": cmd_board,
-            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench}
+            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench, "gains": cmd_gains}

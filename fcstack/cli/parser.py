@@ -12,7 +12,8 @@ from fcstack.core.wire import SERIAL_BAUD
 
 def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
-    p.add_argument("--gains", metavar="FILE", help="gains TOML (default: the paper's Tables 1 and 2)")
+    p.add_argument("--gains", metavar="FILE|NAME",
+                   help="gains TOML, or a built-in set: paper (Tables 1 and 2, the default) or tracking")
     if scenario:
         p.add_argument("--scenario", metavar="NAME|FILE",
                        help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file")
@@ -161,4 +162,19 @@ def build_parser() -> argparse.ArgumentParser:
                        "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+
+    p = sub.add_parser("gains", help="check a gain set: loop margins, delay tolerance, time-scale separation",
+                       description="Gain-set tools.")
+    gsub = p.add_subparsers(dest="gains_command", metavar="ACTION", required=True)
+    q = gsub.add_parser("check", help="linearized bandwidths, margins and stability of a gain set",
+                        description="Linearize the cascade about hover with the vehicle's motor model: per loop the "
+                        "designed bandwidth and damping, the crossover and phase margin with the loop broken at its "
+                        "sensor, the extra sensor delay it tolerates; the time-scale separation between consecutive "
+                        "loops and the differentiator-to-loop ratios (warnings below 3). Exit status 0: stable; 1: the "
+                        "linearized closed loop is unstable and the gain set is refused; 2: a bad file.")
+    q.add_argument("file", metavar="FILE|NAME", help="gains TOML, or a built-in set: paper, tracking")
+    q.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
+    q.add_argument("--scenario", metavar="NAME|FILE", help="take the sensor delays and control rate from this scenario "
+                   "(default: no delays, 250 Hz)")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
     return ap

@@ -14,7 +14,8 @@ from fcstack.config.errors import ConfigError
 from fcstack.config.table import Table, read_toml
 from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
 
-SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean")
+SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
+GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
 
 
@@ -63,8 +64,12 @@ def _loop(t: Table, key: str) -> LoopGains:
 
 
 def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Gains:
-    """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
-    data, text, label = read_toml(path, "gains.toml", text, label)
+    """From ``path`` (a file, or a built-in set by name: see GAINS_NAMES), or from TOML ``text`` (e.g. a
+    log's attachment), or the built-in paper set."""
+    default = "gains.toml"
+    if text is None and path is not None and str(path) in GAINS_NAMES and not Path(path).exists():
+        path, default = None, GAINS_NAMES[str(path)]
+    data, text, label = read_toml(path, default, text, label)
     top = Table(data, "", label)
     pos, att = top.table("position"), top.table("attitude")
     diff, opt = top.table("differentiator"), top.table("options", optional=True)

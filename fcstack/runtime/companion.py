@@ -378,6 +378,7 @@ class Companion:
             "commands_suppressed": st.commands_suppressed,
             "repeats_answered": st.repeats_answered,
             "saturated_steps": self.controller.saturated_steps,
+            "desaturation_cuts": self.controller.desaturation_cuts(),
             "link": self.codec.counters.as_dict(),
             "nav_rejected": self.nav.counters.as_dict(),
             "statustext_received": st.statustext_received,

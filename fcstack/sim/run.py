@@ -7,7 +7,7 @@ run in-process and the same scenario flown over UDP in lockstep give identical m
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from fcstack.control.tlc import TlcController
 from fcstack.core.params import Gains, Scenario, Vehicle
@@ -46,6 +46,7 @@ class RunResult:
     trace: Trace
     saturated_steps: int
     nonfinite: bool
+    cut_steps: dict = field(default_factory=dict)  # steps that cut roll_pitch, yaw, thrust (motors.CUT_LEVELS)
 
     @property
     def commands(self) -> list:
@@ -107,4 +108,5 @@ def run_scenario(
             nonfinite = True
             break
         world.advance(cmd)
-    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite)
+    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite,
+                     ctrl.motors.cut_steps())

@@ -45,6 +45,9 @@ class RecordingController:
     def telemetry(self) -> dict:
         return self.inner.telemetry()
 
+    def desaturation_cuts(self) -> dict:
+        return self.inner.desaturation_cuts()
+
     def step(self, nav, ref, t_s):
         self.navs.append(nav)
         cmd = self.inner.step(nav, ref, t_s)
