@@ -21,7 +21,7 @@ import select
 import time
 from collections import deque
 
-from fcstack.core.stats import percentile
+from fcstack.core.stats import Window, percentile
 from firmware_bridge.contract import UART_BITS_PER_BYTE
 from firmware_bridge.line import SerialLine
 
@@ -38,7 +38,7 @@ class _Direction:
         self.written = 0
         self.max_queue_s = 0.0
         self.sum_queue_s = 0.0
-        self.latency_s: list[float] = []  # write -> last byte arrived, per chunk
+        self.latency_s = Window()  # write -> last byte arrived, per chunk (the newest, bounded)
 
     def write(self, data: bytes, now_s: float) -> None:
         line = self.line
@@ -52,7 +52,7 @@ class _Direction:
             self.sum_queue_s += queued_s
             if queued_s > self.max_queue_s:
                 self.max_queue_s = queued_s
-        self.latency_s.append(end_s - now_s)
+        self.latency_s.add(end_s - now_s)
 
     def read(self, now_s: float) -> bytes:
         line = self.line
@@ -81,7 +81,7 @@ class _Direction:
         )
 
     def summary(self, elapsed_s: float, capacity_bytes_s: float) -> dict:
-        lat_ms = [x * 1e3 for x in self.latency_s]
+        lat_ms = [x * 1e3 for x in self.latency_s.values]
         n = len(self.latency_s)
         return {
             "bytes": self.written,
@@ -92,7 +92,7 @@ class _Direction:
             "mean_queue_delay_ms": self.sum_queue_s * 1e3 / n if n else 0.0,
             "latency_p50_ms": percentile(lat_ms, 50),
             "latency_p99_ms": percentile(lat_ms, 99),
-            "latency_max_ms": max(lat_ms) if lat_ms else float("nan"),
+            "latency_max_ms": self.latency_s.max * 1e3 if n else float("nan"),
         }
 
 

@@ -141,6 +141,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
         if capture is not None and direction == "rx":
             capture.rx(now_s, data)
 
+    interrupted = False
     board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration_s,
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=FanOut(*taps) if taps else NO_TAP)
     try:
@@ -153,6 +154,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
                  f"{args.baud} baud on {device}; connect with: fcstack fly --connect {device},{args.baud}")
         run(link, board, raw_tap=raw_tap if rec is not None or capture is not None else None)
     except KeyboardInterrupt:
+        interrupted = True
         board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
         board.finish(time.monotonic(), True, f"link closed: {e}")
@@ -170,6 +172,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
         if writer is not None:
             writer.close()
     summary = board.summary()
+    summary["interrupted"] = interrupted
     if grader is not None and grader.summary() is not None:
         summary["truth"] = grader.summary()
     line = link.summary()

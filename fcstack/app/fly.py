@@ -85,6 +85,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
                      lockstep=lockstep, nav_limits=vehicle.nav_limits)
     stats = LoopStats()
     writer = rec = None
+    interrupted = False
     t_start = time.monotonic()
     next_status = t_start + STATUS_EVERY_S
     try:
@@ -114,6 +115,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             run(link, comp, raw_tap=rec.raw if rec else None, stats=stats,
                 spin_s=LOCKSTEP_SPIN_S if comp.lockstep else 0.0)
     except KeyboardInterrupt:
+        interrupted = True
         comp.abort(time.monotonic(), "interrupted")
         _drain(link, comp)
     except LinkClosed as e:
@@ -131,6 +133,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         if writer is not None:
             writer.close()
     out = comp.summary()
+    out["interrupted"] = interrupted
     out.update(timing_summary(stats, None if comp.lockstep else controller.dt))
     if writer is not None:
         out["log"] = str(writer.path)

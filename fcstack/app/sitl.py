@@ -65,6 +65,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=tap)
     addr = link.local_address if isinstance(link, UdpTransport) else None
     where = f"{addr[0]}:{addr[1]}" if addr else opts.listen
+    interrupted = False
     try:
         if opts.ready_file:
             Path(opts.ready_file).write_text(f"{where}\n")
@@ -72,6 +73,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
         run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if opts.lockstep else 0.0,
             wake_early_s=0.0 if opts.lockstep else REAL_TIME_WAKE_EARLY_S)
     except KeyboardInterrupt:
+        interrupted = True
         board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
         board.finish(time.monotonic(), True, f"link closed: {e}")
@@ -85,6 +87,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
         if writer is not None:
             writer.close()
     summary = board.summary()
+    summary["interrupted"] = interrupted
     if grader is not None and grader.summary() is not None:
         summary["truth"] = grader.summary()
     # udpin drops datagrams from any address but the companion's before the codec sees them.

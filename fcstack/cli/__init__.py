@@ -6,6 +6,7 @@ Exit status: 0 success, 1 a flight or run that failed (diverged, watchdog, link 
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -35,3 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fcstack: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (`fcstack log info FILE | head`): stop quietly, and let nothing flush into it.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0

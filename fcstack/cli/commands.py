@@ -7,6 +7,7 @@ import sys
 from fcstack.app.bench import run_bench
 from fcstack.app.board import BoardOptions, run_board
 from fcstack.app.case import CaseOptions, run_case_command
+from fcstack.app.config import builtin_text
 from fcstack.app.demo import DemoOptions, run_demo
 from fcstack.app.fly import FlyOptions, run_fly
 from fcstack.app.gains import gains_check, report_dict
@@ -25,12 +26,17 @@ def progress_to_stderr(command: str):
     return say
 
 
+INTERRUPTED = 130
+
+
 def report(summary: dict, as_json: bool, title: str) -> int:
-    """Print a run's summary (one JSON object, or readable text); its exit status."""
+    """Print a run's summary (one JSON object, or readable text); its exit status (130 when interrupted)."""
     if as_json:
         print_json(summary)
     else:
         print(format_summary(title, summary))
+    if summary.get("interrupted"):
+        return INTERRUPTED
     return 0 if summary["ok"] else 1
 
 
@@ -128,5 +134,11 @@ def cmd_gains(args) -> int:
     return 0 if report.stable else 1
 
 
+def cmd_config(args) -> int:
+    print(builtin_text(args.kind, args.name), end="")
+    return 0
+
+
 HANDLERS = {"case": cmd_case, "sitl": cmd_sitl, "fly": cmd_fly, "demo": cmd_demo, "board": cmd_board,
-            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench, "gains": cmd_gains}
+            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench, "gains": cmd_gains,
+            "config": cmd_config}

@@ -38,7 +38,9 @@ def format_summary(title: str, d: dict, indent: str = "  ") -> str:
             lines += [f"{indent}  [{e.get('t_wall_s', 0):8.3f} s] {e['kind']}: {e['text']}" for e in v]
         elif isinstance(v, dict):
             inner = ", ".join(f"{a}={fmt_value(b)}" for a, b in v.items() if not isinstance(b, dict | list))
-            lines.append(f"{indent}{k}: {inner}")
+            lines.append(f"{indent}{k}: {inner or 'none'}")
+        elif isinstance(v, list | tuple):
+            lines.append(f"{indent}{k}: {', '.join(fmt_value(x) for x in v) or 'none'}")
         else:
             lines.append(f"{indent}{k}: {fmt_value(v)}")
     return "\n".join(lines)
@@ -53,6 +55,8 @@ def format_case(summary: dict) -> str:
         if isinstance(value, dict):
             lines.append(f"  {key}:")
             lines += [f"    {k:<26} {fmt_value(v)}" for k, v in value.items()]
+        elif isinstance(value, list | tuple):
+            lines.append(f"  {key:<28} {', '.join(fmt_value(x) for x in value) or 'none'}")
         else:
             lines.append(f"  {key:<28} {fmt_value(value)}")
     return "\n".join(lines)

@@ -6,7 +6,7 @@ import argparse
 
 from fcstack import __version__
 from fcstack.app.fly import DEFAULT_PORT
-from fcstack.config import SCENARIO_NAMES
+from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
 
 
@@ -177,4 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--scenario", metavar="NAME|FILE", help="take the sensor delays and control rate from this scenario "
                    "(default: no delays, 250 Hz)")
     q.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("config", help="print a built-in parameter file (a template for your own)",
+                       description="Print a built-in vehicle, gains or scenario file, to copy and edit: "
+                       "fcstack config dump gains tracking > my-gains.toml")
+    csub = p.add_subparsers(dest="config_command", metavar="ACTION", required=True)
+    q = csub.add_parser("dump", help="print a built-in file on stdout")
+    q.add_argument("kind", choices=("vehicle", "gains", "scenario"), help="which kind of file")
+    q.add_argument("name", nargs="?", help=f"gains: {', '.join(GAINS_NAMES)} (default paper); scenario: "
+                   f"{', '.join(SCENARIO_NAMES)} (default hover)")
     return ap

@@ -2,6 +2,7 @@
 
 from fcstack.config.errors import ConfigError
 from fcstack.config.load import (
+    GAINS_NAMES,
     SCENARIO_NAMES,
     TRAJECTORY_KINDS,
     load_gains,
@@ -11,5 +12,5 @@ from fcstack.config.load import (
     parse_trajectory,
 )
 
-__all__ = ["SCENARIO_NAMES", "TRAJECTORY_KINDS", "ConfigError", "load_gains", "load_scenario", "load_trajectory",
+__all__ = ["GAINS_NAMES", "SCENARIO_NAMES", "TRAJECTORY_KINDS", "ConfigError", "load_gains", "load_scenario", "load_trajectory",
            "load_vehicle", "parse_trajectory"]

@@ -8,10 +8,9 @@ out and the sample inter-arrival times.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Protocol
 
-from fcstack.core.stats import percentile
+from fcstack.core.stats import Window, percentile
 
 
 class Machine(Protocol):
@@ -45,19 +44,30 @@ class Transport(Protocol):
     def release_peer(self) -> None: ...
 
 
-@dataclass
 class LoopStats:
-    latency_s: list = field(default_factory=list)  # bytes in -> answer sent, per answered sample
-    arrivals_s: list = field(default_factory=list)  # receive times of answered samples
+    """Latency (bytes in -> answer sent) and the intervals between answered samples, in bounded windows."""
+
+    __slots__ = ("latency_s", "interval_s", "last_arrival_s")
+
+    def __init__(self, window: int = 65536) -> None:
+        self.latency_s = Window(window)
+        self.interval_s = Window(window)
+        self.last_arrival_s: float | None = None
+
+    def answered(self, t_in: float, latency_s: float) -> None:
+        self.latency_s.add(latency_s)
+        if self.last_arrival_s is not None:
+            self.interval_s.add(t_in - self.last_arrival_s)
+        self.last_arrival_s = t_in
 
 
 def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
-    lat = [x * 1e6 for x in stats.latency_s]
-    out = {"latency_us": {"p50": percentile(lat, 50), "p99": percentile(lat, 99),
-                          "max": max(lat) if lat else float("nan"), "n": len(lat)}}
-    if period_s and len(stats.arrivals_s) > 2:
-        a = stats.arrivals_s
-        jit = [abs((a[i + 1] - a[i]) - period_s) * 1e6 for i in range(len(a) - 1)]
+    lat = stats.latency_s
+    n = len(lat)
+    out = {"latency_us": {"p50": lat.percentile(50) * 1e6, "p99": lat.percentile(99) * 1e6,
+                          "max": lat.max * 1e6 if n else float("nan"), "n": n}}
+    if period_s and len(stats.interval_s) > 1:
+        jit = [abs(x - period_s) * 1e6 for x in stats.interval_s.values]
         out["period_jitter_us"] = {"p50": percentile(jit, 50), "p99": percentile(jit, 99), "max": max(jit)}
     return out
 
@@ -121,8 +131,7 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
             if out:
                 flush(t_in)
                 if machine.answered:
-                    stats.latency_s.append(clock() - t_in)
-                    stats.arrivals_s.append(t_in)
+                    stats.answered(t_in, clock() - t_in)
     finally:
         if out:
             try:
