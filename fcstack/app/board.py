@@ -22,6 +22,7 @@ from fcstack.app.common import (
     signing_from_file,
     truth_grader,
 )
+from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
 from fcstack.core.taps import NO_TAP, FanOut
@@ -58,6 +59,8 @@ class BoardOptions:
     scenario: str | None = None
     log: str | None = None
     no_log: bool = False
+    realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
+    cpu: int | None = None  # pin to this core
 
 
 def _check(args: BoardOptions) -> None:
@@ -106,6 +109,9 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
     _check(args)
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
     signing = signing_from_file(args.signing_key)
+    realtime = apply_realtime(args.realtime_priority, args.cpu)
+    if realtime:
+        progress(f"real-time scheduling: {realtime}")
     down, up = _lines(args, paced=args.port is None)
     if args.port is None:
         try:

@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass
 
 from fcstack.app.common import Progress, no_progress, open_flight_log, open_transport, signing_from_file
+from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_gains, load_trajectory, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.controller import Controller
@@ -43,6 +44,8 @@ class FlyOptions:
     gains: str | None = None
     log: str | None = None
     no_log: bool = False
+    realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
+    cpu: int | None = None  # pin to this core
 
 
 def run_fly(opts: FlyOptions, progress: Progress = no_progress) -> dict:
@@ -64,6 +67,9 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress) -> dict:
     except LinkError as e:
         raise InputError(str(e)) from None
     controller = TlcController(vehicle, gains, opts.rate_hz, "position", structure=opts.structure)
+    realtime = apply_realtime(opts.realtime_priority, opts.cpu)
+    if realtime:
+        progress(f"real-time scheduling: {realtime}")
     link = open_transport(opts.connect)
     if budget is not None:
         progress(f"serial link budget: {budget.summary()}")

@@ -16,6 +16,7 @@ from fcstack.app.common import (
     truth_grader,
 )
 from fcstack.app.fly import DEFAULT_PORT, LOCKSTEP_SPIN_S
+from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
 from fcstack.core.taps import NO_TAP, FanOut
@@ -40,6 +41,8 @@ class SitlOptions:
     scenario: str | None = None
     log: str | None = None
     no_log: bool = False
+    realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
+    cpu: int | None = None  # pin to this core
 
 
 def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
@@ -48,6 +51,9 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
     if opts.duration_s is not None and not opts.duration_s > 0:
         raise InputError("--duration must be > 0")
     signing = signing_from_file(opts.signing_key)
+    realtime = apply_realtime(opts.realtime_priority, opts.cpu)
+    if realtime:
+        progress(f"real-time scheduling: {realtime}")
     link = open_transport(opts.listen)
     try:
         writer = open_flight_log(opts.log, opts.no_log, "sitl",

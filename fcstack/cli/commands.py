@@ -52,14 +52,15 @@ def cmd_case(args) -> int:
 
 def cmd_sitl(args) -> int:
     summary = run_sitl(SitlOptions(args.listen, args.lockstep, args.duration, args.signing_key, args.ready_file,
-                                   args.vehicle, args.scenario, args.log, args.no_log), progress_to_stderr("sitl"))
+                                   args.vehicle, args.scenario, args.log, args.no_log, args.realtime_priority,
+                                   args.cpu), progress_to_stderr("sitl"))
     return report(summary, args.json, "fcstack sitl summary")
 
 
 def cmd_fly(args) -> int:
     summary = run_fly(FlyOptions(args.connect, args.trajectory, args.duration, args.rate, args.structure,
                                  args.lockstep, args.wait, args.signing_key, args.vehicle, args.gains, args.log,
-                                 args.no_log), progress_to_stderr("fly"))
+                                 args.no_log, args.realtime_priority, args.cpu), progress_to_stderr("fly"))
     if not summary["ok"]:
         print(f"fcstack fly: {summary['reason']}", file=sys.stderr)
     return report(summary, args.json, "fcstack fly summary")
@@ -85,7 +86,7 @@ def cmd_board(args) -> int:
     summary = run_board(BoardOptions(args.port, args.baud, args.lockstep, args.duration, args.bit_error_rate,
                                      args.drop_rate, args.stall_ms, args.stall_every, args.seed, args.signing_key,
                                      args.ready_file, args.capture_rx, args.vehicle, args.scenario, args.log,
-                                     args.no_log), progress_to_stderr("board"))
+                                     args.no_log, args.realtime_priority, args.cpu), progress_to_stderr("board"))
     return report(summary, args.json, "fcstack board summary")
 
 

@@ -6,6 +6,7 @@ import argparse
 
 from fcstack import __version__
 from fcstack.app.fly import DEFAULT_PORT
+from fcstack.app.realtime import DEFAULT_PRIORITY
 from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
 
@@ -23,6 +24,13 @@ def _add_log(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--log", metavar="FILE", help="MCAP flight log to write (default: ./flights/<time>-<kind>.mcap)")
     g.add_argument("--no-log", action="store_true", help="write no flight log")
+
+
+def _add_realtime(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--realtime-priority", type=int, nargs="?", const=DEFAULT_PRIORITY, metavar="N",
+                   help=f"run at SCHED_FIFO priority N (default {DEFAULT_PRIORITY}) with memory locked; needs root, "
+                   "CAP_SYS_NICE or an rtprio limit")
+    p.add_argument("--cpu", type=int, metavar="K", help="pin the process to core K")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
     _add_config(p)
+    _add_realtime(p)
     _add_log(p)
 
     p = sub.add_parser("fly", help="fly a trajectory with the TLC controller over MAVLink",
@@ -86,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     _add_config(p, scenario=False)
+    _add_realtime(p)
     _add_log(p)
 
     p = sub.add_parser("demo", help="the main job: a Case B spiral flown over MAVLink against the SITL",
@@ -128,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the bytes that reached the board (after the line's faults) as `T_MS HEX` lines, "
                    "the input format of the C reference")
     _add_config(p)
+    _add_realtime(p)
     _add_log(p)
 
 

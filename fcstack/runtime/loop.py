@@ -7,6 +7,7 @@ out and the sample inter-arrival times.
 
 from __future__ import annotations
 
+import gc
 import time
 from typing import Protocol
 
@@ -72,17 +73,52 @@ def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
     return out
 
 
+class Spin:
+    """How long to poll before blocking: the full ``max_s`` while the answer comes within it, halved after
+    each miss, none once it keeps missing (then, every ``PROBE_EVERY`` waits, one probe at full length)."""
+
+    PROBE_EVERY = 64
+
+    __slots__ = ("max_s", "cur_s", "_waits")
+
+    def __init__(self, max_s: float) -> None:
+        self.max_s = self.cur_s = max_s
+        self._waits = 0
+
+    def budget_s(self) -> float:
+        if self.cur_s > 0.0 or self.max_s == 0.0:
+            return self.cur_s
+        self._waits += 1
+        if self._waits >= self.PROBE_EVERY:
+            self._waits = 0
+            return self.max_s
+        return 0.0
+
+    def result(self, hit: bool) -> None:
+        if hit:
+            self.cur_s = self.max_s
+        else:
+            self.cur_s = self.cur_s / 2.0 if self.cur_s > self.max_s / 16.0 else 0.0
+
+
 def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
         spin_s: float = 0.0, wake_early_s: float = 0.0) -> None:
     """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller.
 
     ``spin_s``: poll without sleeping for up to this long before blocking. In lockstep the two ends
     hand the turn back and forth every period, and waking a sleeping process costs more than the
-    work of a period; spinning briefly keeps both awake (each end has a core of its own).
+    work of a period; spinning briefly keeps both awake while each end has a core of its own. The spin
+    adapts (``Spin``): when the answer keeps not coming within it, as when the two ends share one core and
+    the spinner only holds the core the other end needs, it shrinks to nothing and the loop blocks at once.
     ``wake_early_s``: sleep only until this long before a deadline and poll the rest, so a paced
     sender (the real-time board) starts its period on time instead of a scheduler wake-up late.
     """
     stats = stats if stats is not None else LoopStats()
+    spin = Spin(spin_s)
+    # Everything alive at start-up (code, tables, parameters) is moved out of the collector's reach, so a
+    # full collection during the flight walks only what the flight itself allocates.
+    gc.collect()
+    gc.freeze()
     out = machine.outbox
     send = transport.send
 
@@ -109,10 +145,12 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
             if machine.done:
                 break
             data = b""
-            if spin_s > 0.0:
-                t_end = min(deadline, clock() + spin_s)
+            budget = spin.budget_s()
+            if budget > 0.0:
+                t_end = min(deadline, clock() + budget)
                 while not data and clock() < t_end:
                     data = transport.recv(0.0)
+                spin.result(bool(data))
             if not data and wake_early_s > 0.0:
                 data = transport.recv(max(0.0, deadline - wake_early_s - clock()))
                 while not data and clock() < deadline:

@@ -1,0 +1,42 @@
+"""Real-time scheduling on request: SCHED_FIFO, memory locked, pinned to a core."""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+
+from fcstack.core.errors import InputError
+
+DEFAULT_PRIORITY = 50
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+_GRANT = ("run it as root, or grant the capability (sudo setcap cap_sys_nice,cap_ipc_lock+ep $(readlink -f "
+          "$(which python3))), or allow it in /etc/security/limits.conf (@realtime - rtprio 99, "
+          "@realtime - memlock unlimited)")
+
+
+def apply_realtime(priority: int | None, cpu: int | None) -> dict:
+    """Pin to ``cpu`` and run at SCHED_FIFO ``priority`` with all memory locked; what was applied.
+
+    One-line ``InputError`` saying what to grant when the process may not."""
+    applied: dict = {}
+    if cpu is not None:
+        if cpu not in os.sched_getaffinity(0):
+            raise InputError(f"--cpu {cpu}: not a core this process may use ({sorted(os.sched_getaffinity(0))})")
+        os.sched_setaffinity(0, {cpu})
+        applied["cpu"] = cpu
+    if priority is None:
+        return applied
+    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not lo <= priority <= hi:
+        raise InputError(f"--realtime-priority {priority}: must be within {lo}..{hi}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        raise InputError(f"--realtime-priority {priority}: SCHED_FIFO not permitted: {_GRANT}") from None
+    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+    if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+        err = ctypes.get_errno()
+        raise InputError(f"--realtime-priority {priority}: cannot lock memory ({os.strerror(err)}): {_GRANT}")
+    applied.update(priority=priority, policy="SCHED_FIFO", memory_locked=True)
+    return applied
