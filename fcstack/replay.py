@@ -46,8 +46,13 @@ def controller_from_log(log, gains_path=None, structure=None) -> TlcController:
         if name not in log.attachments:
             raise LogError(f"{log.path}: the attachment {name} is missing")
     vehicle = load_vehicle(text=log.attachments["vehicle.toml"].decode(), label=f"{log.path}:vehicle.toml")
-    gains = load_gains(gains_path) if gains_path else load_gains(
-        text=log.attachments["gains.toml"].decode(), label=f"{log.path}:gains.toml")
+    logged = log.attachments["gains.toml"].decode()
+    if gains_path:
+        # A partial file changes only the gains it names; the structure is the file's, unless told.
+        gains = load_gains(gains_path, base=logged)
+        structure = structure or gains.structure
+    else:
+        gains = load_gains(text=logged, label=f"{log.path}:gains.toml")
     return TlcController(vehicle, gains, int(run["control_hz"]), run.get("mode", "position"),
                          run.get("attitude_law", "quaternion"), structure or run.get("structure"))
 

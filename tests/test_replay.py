@@ -70,3 +70,17 @@ def test_replay_of_a_log_without_run_metadata_is_a_clear_error(tmp_path):
     FlightLogWriter(p, {}, {}, time_base="real time: monotonic clock").close()
     with pytest.raises(LogError, match="run"):
         replay(p)
+
+
+def test_a_partial_gains_file_overrides_only_what_it_names_and_its_structure_counts(case_b_log, tmp_path):
+    path, _ = case_b_log
+    same = tmp_path / "same.toml"
+    same.write_text("[attitude.inner]\nwn_rad_s = [4.8, 4.8, 4.8]\n")  # the logged value
+    assert replay(path, str(same))["max_abs_diff_rad_s"] == 0.0
+    faster = tmp_path / "faster.toml"
+    faster.write_text('structure = "traditional"\n[attitude.inner]\nwn_rad_s = [6.0, 6.0, 6.0]\n')
+    out = tmp_path / "whatif.mcap"
+    r = replay(path, str(faster), out_path=out)
+    assert r["structure"] == "traditional" and r["max_abs_diff_rad_s"] > 0.01
+    again = replay(out)  # the merged set went into the new log: it replays itself exactly
+    assert again["max_abs_diff_rad_s"] == 0.0 and again["structure"] == "traditional"

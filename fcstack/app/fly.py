@@ -6,6 +6,7 @@ import contextlib
 import json
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from fcstack.app.common import Progress, no_progress, open_flight_log, open_transport, signing_from_file
 from fcstack.app.realtime import apply_realtime
@@ -59,6 +60,8 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress) -> dict:
     duration = opts.duration_s if opts.duration_s is not None else (100.0 if trajectory.kind == "spiral" else 20.0)
     if not duration > 0:
         raise InputError("--duration must be > 0")
+    if opts.log and not opts.no_log and Path(opts.log).exists():
+        raise InputError(f"--log {opts.log}: file exists; a flight log is never overwritten")
     signing = signing_from_file(opts.signing_key)
     try:
         budget = serial_link_budget(opts.connect, opts.rate_hz, signing is not None)

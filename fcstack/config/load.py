@@ -7,11 +7,12 @@ it on one line and exit with status 2.
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from fcstack.config.errors import ConfigError
-from fcstack.config.table import Table, read_toml
+from fcstack.config.table import Table, dump_toml, merged, read_toml
 from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
 
 SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
@@ -63,13 +64,18 @@ def _loop(t: Table, key: str) -> LoopGains:
     return g
 
 
-def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Gains:
+def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "",
+               base: str | None = None) -> Gains:
     """From ``path`` (a file, or a built-in set by name: see GAINS_NAMES), or from TOML ``text`` (e.g. a
-    log's attachment), or the built-in paper set."""
+    log's attachment), or the built-in paper set. ``base``: TOML text of a complete set that the file's
+    keys override (a partial file: only the gains it changes)."""
     default = "gains.toml"
     if text is None and path is not None and str(path) in GAINS_NAMES and not Path(path).exists():
         path, default = None, GAINS_NAMES[str(path)]
     data, text, label = read_toml(path, default, text, label)
+    if base is not None:
+        data = merged(tomllib.loads(base), data)
+        text = dump_toml(data)
     top = Table(data, "", label)
     pos, att = top.table("position"), top.table("attitude")
     diff, opt = top.table("differentiator"), top.table("options", optional=True)

@@ -125,3 +125,41 @@ def read_toml(path: str | Path | None, default_name: str, text: str | None = Non
         raise ConfigError(f"{label}: not valid TOML: {e}") from None
     except RecursionError:
         raise ConfigError(f"{label}: not valid TOML: nested too deeply") from None
+
+
+def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with every key of ``over`` put in its place, table by table."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def dump_toml(data: dict[str, Any]) -> str:
+    """TOML text of a parameter table (strings, booleans, numbers, lists of numbers, nested tables), so a
+    merged parameter set can be attached to a log and read back exactly (floats by ``repr``)."""
+
+    def value(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, float):
+            return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return str(v)
+
+    lines: list[str] = []
+
+    def table(d: dict[str, Any], name: str) -> None:
+        plain = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        if name and plain:
+            lines.append(f"[{name}]")
+        lines.extend(f"{k} = {value(v)}" for k, v in plain.items())
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(v, f"{name}.{k}" if name else k)
+
+    table(data, "")
+    return "\n".join(lines) + "\n"

@@ -357,7 +357,7 @@ def test_controller_output_out_of_range_is_never_sent(bad):
     assert b["reason"] == "command watchdog: motors stopped and disarmed" and b["commands_rejected"] == {}
     # The board's STATUSTEXT reaches the companion's events, then its disarmed heartbeat ends the flight.
     assert any(e["text"].startswith("board: command watchdog") for e in s["events"])
-    assert s["ok"] is False and s["reason"] == "the board disarmed during the flight"
+    assert s["ok"] is False and s["reason"].startswith("the board disarmed during the flight: command watchdog")
 
 
 def test_messages_with_a_field_named_id_are_not_taken_for_others():

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import random
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.wire import BOARD, COMPANION
@@ -12,7 +14,6 @@ from fcstack.link.codec import MavlinkCodec
 from fcstack.runtime.companion import Companion
 from fcstack.runtime.loop import Spin
 from fcstack.trajectory import make_reference
-from pymavlink.dialects.v20 import common as mavlink
 
 
 def flying_companion() -> tuple[Companion, MavlinkCodec]:
@@ -32,7 +33,7 @@ def test_a_late_sample_then_a_board_catching_up_costs_no_genuine_sample():
     late with the samples behind it arriving at once; none of them may be refused as stamped ahead."""
     comp, board = flying_companion()
     rng = random.Random(5)
-    stamp_ms, t = 1000, 1.0
+    stamp_ms = 1000
     pending = []
     for k in range(5000):
         stamp_ms += 4
