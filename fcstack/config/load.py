@@ -12,12 +12,16 @@ from pathlib import Path
 from typing import Any
 
 from fcstack.config.errors import ConfigError
+from fcstack.config.files import read_input_file
 from fcstack.config.table import Table, dump_toml, merged, read_toml
 from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
 
 SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
 GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
-TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
+TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine", "waypoints", "csv")
+CSV_MAX_BYTES = 16 << 20
+_CSV_COLUMNS = {"pos_ned_m": ("x_m", "y_m", "z_m"), "vel_ned_m_s": ("vx_m_s", "vy_m_s", "vz_m_s"),
+                "acc_ned_m_s2": ("ax_m_s2", "ay_m_s2", "az_m_s2")}
 
 
 def load_vehicle(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Vehicle:
@@ -120,8 +124,16 @@ _TRAJ_BOUNDS = {"pos_ned_m": (-1e4, 1e4), "yaw_rad": (-10.0, 10.0), "radius_m": 
                 "thrust_n": (1e-3, 1e4)}
 
 
-def parse_trajectory(t: Table) -> Trajectory:
+def parse_trajectory(t: Table, folder: Path | None = None) -> Trajectory:
+    """``folder``: where a ``csv`` trajectory's relative ``file`` is found (the TOML file's folder)."""
     kind = t.string("kind", choices=TRAJECTORY_KINDS)
+    if kind == "waypoints":
+        return _waypoints(t)
+    if kind == "csv":
+        name = t.string("file")
+        t.done()
+        path = Path(name) if Path(name).is_absolute() or folder is None else folder / name
+        return load_csv_trajectory(path)
     params: dict[str, Any] = {}
     for key, default in _TRAJ_KEYS[kind].items():
         if key == "pos_ned_m":
@@ -133,13 +145,75 @@ def parse_trajectory(t: Table) -> Trajectory:
     return Trajectory(kind=kind, params=params)
 
 
+def _waypoints(t: Table) -> Trajectory:
+    raw = t.get("points_ned_m")
+    if not isinstance(raw, list) or not 2 <= len(raw) <= 1000:
+        raise t.err("points_ned_m", "expected a list of 2 to 1000 points [north, east, down]")
+    points = [Table({"p": p}, t._name("points_ned_m"), t.path).vec3("p", within=_TRAJ_BOUNDS["pos_ned_m"])
+              for p in raw]
+    if any(points[i] == points[i + 1] for i in range(len(points) - 1)):
+        raise t.err("points_ned_m", "two consecutive points are the same")
+    params: dict[str, Any] = {"points_ned_m": points,
+                              "speed_m_s": t.number("speed_m_s", 2.0, positive=True, within=(0.01, 50.0))}
+    if "yaw_rad" in t.data:
+        params["yaw_rad"] = t.number("yaw_rad", within=_TRAJ_BOUNDS["yaw_rad"])
+    t.done()
+    return Trajectory(kind="waypoints", params=params)
+
+
+def load_csv_trajectory(path: str | Path) -> Trajectory:
+    """A trajectory sampled in a CSV file: a header row naming the columns ``t_s, x_m, y_m, z_m`` (NED) and,
+    optionally, ``vx_m_s, vy_m_s, vz_m_s`` and ``ax_m_s2, ay_m_s2, az_m_s2``; one row per sample, time
+    strictly increasing from 0."""
+    label = str(path)
+    try:
+        text = read_input_file(path, CSV_MAX_BYTES).decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{label}: not UTF-8 text") from None
+    rows = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if len(rows) < 3:
+        raise ConfigError(f"{label}: expected a header row and at least two samples")
+    header = [h.strip() for h in rows[0]]
+    if header[:4] != ["t_s", "x_m", "y_m", "z_m"]:
+        raise ConfigError(f"{label}: the header must start t_s, x_m, y_m, z_m (got {', '.join(header[:4])})")
+    extra = header[4:]
+    wanted = [k for k, cols in _CSV_COLUMNS.items() if k != "pos_ned_m" and cols[0] in extra]
+    if extra != [c for k in wanted for c in _CSV_COLUMNS[k]]:
+        raise ConfigError(f"{label}: after z_m the columns must be vx_m_s, vy_m_s, vz_m_s and/or "
+                          f"ax_m_s2, ay_m_s2, az_m_s2, in that order (got {', '.join(extra)})")
+    limits = {"pos_ned_m": _TRAJ_BOUNDS["pos_ned_m"][1], "vel_ned_m_s": 100.0, "acc_ned_m_s2": 100.0}
+    series: dict[str, list] = {"t_s": [], "pos_ned_m": [], **{k: [] for k in wanted}}
+    for n, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ConfigError(f"{label}: line {n}: {len(row)} values for {len(header)} columns")
+        try:
+            values = [float(v) for v in row]
+        except ValueError:
+            raise ConfigError(f"{label}: line {n}: not a number") from None
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigError(f"{label}: line {n}: values must be finite")
+        t_s = values[0]
+        if (not series["t_s"] and t_s != 0.0) or (series["t_s"] and t_s <= series["t_s"][-1]) or t_s > 1e5:
+            raise ConfigError(f"{label}: line {n}: time must start at 0 and increase (got {t_s:g})")
+        series["t_s"].append(t_s)
+        for i, key in enumerate(["pos_ned_m", *wanted]):
+            vec = values[1 + 3 * i: 4 + 3 * i]
+            if max(abs(v) for v in vec) > limits[key]:
+                raise ConfigError(f"{label}: line {n}: {key} beyond {limits[key]:g}")
+            series[key].append(vec)
+    return Trajectory(kind="csv", params=series)
+
+
 def load_trajectory(name_or_path: str) -> Trajectory:
-    """A trajectory by name (``hover``, ``spiral``) or from a TOML file with a [trajectory] table."""
+    """A trajectory by name (``hover``, ``spiral``), a CSV file of samples, or a TOML file with a
+    [trajectory] table."""
     if name_or_path in ("hover", "spiral"):
         return Trajectory(kind=name_or_path, params=dict(_default_params(name_or_path)))
+    if str(name_or_path).endswith(".csv"):
+        return load_csv_trajectory(name_or_path)
     data, _, label = read_toml(name_or_path, "")
     top = Table(data, "", label)
-    tr = parse_trajectory(top.table("trajectory"))
+    tr = parse_trajectory(top.table("trajectory"), Path(name_or_path).parent)
     top.done()
     return tr
 
@@ -206,7 +280,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         description=top.string("description", ""),
         duration_s=top.number("duration_s", positive=True, within=(1e-3, 1e6)),
         mode=mode,
-        trajectory=parse_trajectory(top.table("trajectory")),
+        trajectory=parse_trajectory(top.table("trajectory"), None if label.startswith("<") else Path(label).parent),
         control_hz=control_hz,
         physics_hz=physics_hz,
         init_pos_ned_m=init.vec3("pos_ned_m", (0.0, 0.0, 0.0), within=(-1e4, 1e4)),
