@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -31,3 +34,18 @@ def vectors():
         return cache[name]
 
     return get
+
+
+def pytest_addoption(parser):
+    parser.addoption("--cpu-hog", type=int, default=int(os.environ.get("FCSTACK_CPU_HOG", "0")), metavar="N",
+                     help="run the suite with N busy processes competing for the cores (a busy machine)")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cpu_hogs(request):
+    """``--cpu-hog N``: N processes that spin for the whole session, at normal priority."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(request.config.getoption("--cpu-hog"))]
+    yield len(hogs)
+    for h in hogs:
+        h.kill()
+        h.wait()

@@ -23,6 +23,18 @@ ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1"}
 
 
+def _realtime_allowed() -> bool:
+    """Whether this machine lets a process take SCHED_FIFO (root with CAP_SYS_NICE, or an rtprio limit)."""
+    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, "
+                            "os.sched_param(1))"], capture_output=True, timeout=30)
+    return probe.returncode == 0
+
+
+# Processes whose timing a test asserts run at real-time priority where the machine allows it, so a busy
+# machine (the CPU hogs of `pytest --cpu-hog 2`) delays them by microseconds, not by time slices.
+REALTIME_ARGS: tuple[str, ...] = ("--realtime-priority", "20") if _realtime_allowed() else ()
+
+
 class Proc:
     """One ``python -m fcstack ...`` child; stderr is read by a thread into ``lines`` as it comes."""
 
@@ -135,7 +147,7 @@ class Procs:
         ready = tmp_path / f"ready-{len(self.all)}"
         ready.unlink(missing_ok=True)
         p = self.start("sitl", "--listen", f"udpin:127.0.0.1:{port}", "--ready-file", str(ready),
-                       "--no-log", "--json", *args)
+                       "--no-log", "--json", *REALTIME_ARGS, *args)
         deadline = time.monotonic() + 20.0
         while not (ready.exists() and ready.read_text().strip()):
             if p.popen.poll() is not None or time.monotonic() > deadline:
@@ -144,7 +156,8 @@ class Procs:
         return p, int(ready.read_text().strip().rsplit(":", 1)[1])
 
     def fly(self, port: int, *args: str) -> Proc:
-        return self.start("fly", "--connect", f"udpout:127.0.0.1:{port}", "--no-log", "--json", *args)
+        return self.start("fly", "--connect", f"udpout:127.0.0.1:{port}", "--no-log", "--json", *REALTIME_ARGS,
+                          *args)
 
 
 def free_udp_port() -> int:
