@@ -18,6 +18,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fcstack.app.bench_load import bench_lockstep_with_hog, bench_memory
 from fcstack.app.fly import fly
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
@@ -197,8 +198,9 @@ def machine() -> dict:
             "cpus": os.cpu_count()}
 
 
-def run_bench(quick: bool = False) -> dict:
-    """Every figure, measured in this one run."""
+def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
+    """Every figure, measured in this one run. ``soak_s``: also fly a lockstep hover this long (simulated)
+    and report both processes' memory after the first minute and at the end."""
     out = {"machine": machine()}
     out.update(bench_controller(2000 if quick else 10000))
     out.update(bench_codec(2000 if quick else 20000))
@@ -206,11 +208,16 @@ def run_bench(quick: bool = False) -> dict:
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
+    out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
+    if soak_s > 0:
+        out["memory_soak"] = bench_memory(soak_s)
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
         "lockstep_real_time_factor>=20": out["lockstep"]["real_time_factor"] >= 20,
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
+        "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
+        "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
     }
     return out

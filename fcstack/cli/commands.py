@@ -115,7 +115,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    out = run_bench(args.quick)
+    out = run_bench(args.quick, args.soak)
     if args.json:
         print_json(out)
     else:

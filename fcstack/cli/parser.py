@@ -173,6 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    p.add_argument("--soak", type=float, default=0.0, metavar="S",
+                   help="also fly a lockstep hover of S simulated seconds (3600: an hour) and report both processes' "
+                   "memory after the first minute and at the end")
 
     p = sub.add_parser("gains", help="check a gain set: loop margins, delay tolerance, time-scale separation",
                        description="Gain-set tools.")
