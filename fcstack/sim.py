@@ -82,14 +82,16 @@ def run_scenario(
     structure: str | None = None,
     duration_s: float | None = None,
     recorder=None,
+    world: World | None = None,
 ) -> RunResult:
     """Fly ``scenario`` in-process. A ``recorder`` (``fcstack.runtime.record.Recorder``) sees every step as
-    it does in a flight over MAVLink, so a case run can be logged and replayed."""
+    it does in a flight over MAVLink, so a case run can be logged and replayed. ``world``: a prepared
+    world for ``scenario`` (e.g. a plant other than the controller's ``vehicle``, as in a campaign)."""
     structure = structure or scenario.structure or gains.structure
     ctrl = TlcController(vehicle, gains, scenario.control_hz, scenario.mode, attitude_law, structure)
     if recorder is not None:
         recorder.controller = ctrl
-    world = World(vehicle, scenario)
+    world = world or World(vehicle, scenario)
     reference = make_reference(scenario.trajectory)
     n = round((duration_s or scenario.duration_s) * scenario.control_hz)
     tr = Trace()

@@ -43,7 +43,8 @@ class _GaussMarkov:
 class NavSensor:
     """True state -> what the navigation unit reports, one call per control period."""
 
-    def __init__(self, scenario: Scenario, x0):
+    def __init__(self, scenario: Scenario, x0, rng=None):
+        """``rng``: the noise source (anything with ``gauss(mu, sigma)``); default ``random.Random(seed)``."""
         hz = scenario.control_hz
         self.d_pos = _Delay(round(scenario.delay_position_s * hz), tuple(x0[0:3]))
         self.d_vel = _Delay(round(scenario.delay_velocity_s * hz), tuple(x0[3:6]))
@@ -52,7 +53,7 @@ class NavSensor:
         n: Noise = scenario.noise
         self.noise = None
         if n.enabled:
-            rng, dt = random.Random(n.seed), 1.0 / hz
+            rng, dt = rng or random.Random(n.seed), 1.0 / hz
             gm = _GaussMarkov
             self.noise = (
                 [gm(rng, n.horizontal_m, n.position_tau_s, dt), gm(rng, n.horizontal_m, n.position_tau_s, dt),

@@ -28,11 +28,11 @@ def initial_state(vehicle: Vehicle, scenario: Scenario) -> list[float]:
 
 
 class World:
-    def __init__(self, vehicle: Vehicle, scenario: Scenario, boot_ms: int = 0):
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, boot_ms: int = 0, nav_rng=None):
         self.plant = Plant(vehicle)
         self.scenario = scenario
         self.state = initial_state(vehicle, scenario)
-        self.sensor = NavSensor(scenario, self.state)
+        self.sensor = NavSensor(scenario, self.state, nav_rng)
         self.period_ms = 1000 // scenario.control_hz
         self.substeps = scenario.substeps
         self.dt_phys = 1.0 / scenario.physics_hz

@@ -1,0 +1,62 @@
+"""The vectorized world (plant, pulses, delays, noise) against the scalar one, vehicle by vehicle."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from fcstack.params import Noise, Pulse, load_scenario, load_vehicle
+from sitl.batch import BatchWorld, NormalStream
+from sitl.world import World
+
+
+def dispersed(n: int, seed: int = 3):
+    rng = np.random.default_rng(seed)
+    v0, s0 = load_vehicle(), load_scenario("case-b")
+    vehicles, scenarios = [], []
+    for i in range(n):
+        f = rng.uniform(0.8, 1.2, 6)
+        vehicles.append(replace(v0, mass_kg=v0.mass_kg * f[0], jxx=v0.jxx * f[1], jyy=v0.jyy * f[2],
+                                jzz=v0.jzz * f[3], motor_wn_rad_s=v0.motor_wn_rad_s * f[4], cdv=v0.cdv * f[5]))
+        pulses = (Pulse("force_earth", tuple(rng.uniform(-5, 5, 3)), 0.3 + 0.4 * rng.random(), 0.5),
+                  Pulse("moment_body", tuple(rng.uniform(-0.5, 0.5, 3)), 0.5 + 0.4 * rng.random(), 0.3))
+        scenarios.append(replace(s0, pulses=pulses, delay_attitude_s=0.1 * rng.uniform(0.5, 1.5),
+                                 delay_rate_s=0.02 * rng.uniform(0.5, 1.5),
+                                 noise=Noise(enabled=True, horizontal_m=2.0 * rng.uniform(0.5, 1.5))))
+    return vehicles, scenarios
+
+
+def test_batch_world_matches_scalar_worlds_bit_for_bit():
+    n, steps = 5, 400
+    vehicles, scenarios = dispersed(n)
+    seeds = [np.random.SeedSequence(11, spawn_key=(i,)) for i in range(n)]
+    batch = BatchWorld(vehicles, scenarios, seeds)
+    worlds = [World(v, s, nav_rng=NormalStream(seeds[i])) for i, (v, s) in enumerate(zip(vehicles, scenarios))]
+    moving = np.ones(n, bool)
+    for k in range(steps):
+        cmd = np.array([[w.plant.v.hover_omega_rad_s * (1.0 + 0.02 * np.sin(0.05 * k + j)) for w in worlds]
+                        for j in range(4)])
+        got = batch.sample()
+        for i, w in enumerate(worlds):
+            s = w.sample()
+            want = (*s.pos_ned_m, *s.vel_ned_m_s, *s.q_body_to_ned, *s.omega_body_rad_s)
+            assert list(np.concatenate([g[:, i] for g in got])) == list(want), (k, i)
+            assert list(batch.x[:, i]) == list(w.state), (k, i)
+            w.advance(tuple(cmd[:, i]))
+        batch.advance(cmd, moving)
+
+
+def test_a_frozen_vehicle_keeps_its_state_and_the_others_move_on():
+    vehicles, scenarios = dispersed(3)
+    batch = BatchWorld(vehicles, scenarios, [np.random.SeedSequence(1, spawn_key=(i,)) for i in range(3)])
+    alone = BatchWorld(vehicles[:1], scenarios[:1], [np.random.SeedSequence(1, spawn_key=(0,))])
+    cmd = np.full((4, 3), 400.0)
+    cmd[:, 1] = np.nan  # a vehicle gone bad
+    x1 = batch.x[:, 1].copy()
+    for _ in range(50):
+        batch.advance(cmd, np.array([True, False, True]))
+        alone.advance(cmd[:, :1], np.array([True]))
+    assert list(batch.x[:, 1]) == list(x1)
+    assert list(batch.x[:, 0]) == list(alone.x[:, 0])
+    assert np.isfinite(batch.x).all()
