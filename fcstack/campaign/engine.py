@@ -1,0 +1,92 @@
+"""Fly a batch of dispersed draws at once: ``BatchWorld`` + ``BatchTlc``, the loop of ``fcstack.sim``.
+
+The loop is ``fcstack.sim.run_scenario``'s, lane by lane: the navigation sample and the motor command
+cross the wire as float32 (and the quaternion is renormalized as ``NavAssembler`` does), the controller
+flies its own (nominal) vehicle while the plant flies the draw's. A lane that stops (see
+``fcstack.campaign.metrics``) is frozen; the others go on undisturbed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fcstack.campaign.metrics import Criteria, Metrics
+from fcstack.control.batch import BatchTlc
+from fcstack.link.nav import QUAT_NORM_TOL
+from fcstack.params import Gains, Scenario, Vehicle
+from fcstack.trajectory import make_reference
+from sitl.batch import BatchWorld
+
+
+def f32(x: np.ndarray) -> np.ndarray:
+    """Round to float32 and back, as a value crossing the MAVLink wire is (``fcstack.sim.f32``)."""
+    return x.astype(np.float32).astype(np.float64)
+
+
+def wire(pos, vel, q, w):
+    """``fcstack.sim.wire_sample`` per lane: ((pos, vel, q, w), lanes whose quaternion is refused)."""
+    q0, q1, q2, q3 = f32(q)
+    norm = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    bad = ~(abs(norm - 1.0) <= QUAT_NORM_TOL)
+    return (f32(pos), f32(vel), np.array([q0 / norm, q1 / norm, q2 / norm, q3 / norm]), f32(w)), bad
+
+
+@dataclass
+class BatchTrace:
+    """Time series of a batch at the control rate: t (N,), pos and ref_pos (N, 3, B), xi (N, B)."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    ref_pos: np.ndarray
+    xi: np.ndarray
+    moving: np.ndarray  # (N, B): the lane was still flying at that step
+
+
+def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle], scenarios: list[Scenario],
+              noise_seeds: list, criteria: Criteria, duration_s: float | None = None, structure: str | None = None,
+              record: bool = False, record_every: int = 1) -> tuple[dict[str, np.ndarray], BatchTrace | None]:
+    """Fly B draws (one per plant vehicle and scenario); every scenario has the base's trajectory and rates.
+
+    Returns the per-draw metrics (arrays of shape (B,)) and, with ``record``, the trace (every
+    ``record_every``-th step).
+    """
+    s0 = scenarios[0]
+    if s0.mode != "position":
+        raise ValueError("campaigns fly position-mode scenarios")
+    b = len(plant_vehicles)
+    structure = structure or s0.structure or gains.structure
+    ctrl = BatchTlc([ctrl_vehicle] * b, gains, s0.control_hz, structure)
+    world = BatchWorld(plant_vehicles, scenarios, noise_seeds)
+    reference = make_reference(s0.trajectory)
+    duration_s = duration_s or s0.duration_s
+    n = round(duration_s * s0.control_hz)
+    metrics = Metrics(b, criteria, duration_s)
+    moving = metrics.moving
+    rec: dict[str, list] = {"t": [], "pos": [], "ref_pos": [], "xi": [], "moving": []}
+    with np.errstate(all="ignore"):
+        for k in range(n + 1):
+            t = world.t_s
+            ref = reference(t)
+            nav, bad_nav = wire(*world.sample())
+            raw = ctrl.step(nav, ref, t)
+            cmd = f32(raw)
+            x = world.x
+            if record and k % record_every == 0:
+                from fcstack.campaign.metrics import attitude_error_xi
+
+                rec["t"].append(t)
+                rec["pos"].append(x[0:3].copy())
+                rec["ref_pos"].append(ref.pos_ned_m)
+                rec["xi"].append(attitude_error_xi(x[6:10], ctrl.q_com))
+                rec["moving"].append(moving.copy())
+            moving = metrics.update(t, x, ref, ctrl.q_com, cmd, ctrl.saturated, bad_nav)
+            if not moving.any():
+                break
+            world.advance(cmd, moving)
+    trace = None
+    if record:
+        trace = BatchTrace(np.array(rec["t"]), np.array(rec["pos"]), np.array(rec["ref_pos"]), np.array(rec["xi"]),
+                           np.array(rec["moving"]))
+    return metrics.result(), trace

@@ -1,0 +1,336 @@
+"""The TLC cascade of ``tlc.TlcController`` for B vehicles at once (position mode, quaternion law), in numpy.
+
+Vectors are component-major: a 3-vector of every vehicle has shape (3, B); the reference, common to all,
+is a plain tuple. Each sub-loop mirrors its scalar class operation for operation and in the same order,
+so lane i gives the scalar controller's command bit for bit (IEEE arithmetic is the same elementwise in
+numpy as in CPython; the only transcendental functions, of the heading, are evaluated on the shared
+reference with ``math``). Samples arrive every control period (no gaps), as in the in-process simulation.
+
+The controller vehicle may differ per lane (arrays of shape (B,)); gains are shared.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fcstack.control.diff import _foh_coefficients
+from fcstack.params import Gains, Vehicle
+
+_SX = (-1.0, -1.0, 1.0, 1.0)
+_SY = (1.0, -1.0, -1.0, 1.0)
+_SZ = (-1.0, 1.0, -1.0, 1.0)
+
+
+def _c(v) -> np.ndarray:
+    """A per-channel constant as a column, to broadcast against (n, B)."""
+    return np.asarray(v, dtype=float).reshape(-1, 1)
+
+
+class BatchDiff:
+    """``diff.Differentiator`` on arrays: n channels, each of any (broadcastable) shape."""
+
+    def __init__(self, wn_rad_s: float, zeta: float, dt_s: float):
+        self.c = _foh_coefficients(wn_rad_s, zeta, dt_s)
+        self.started = False
+
+    def step(self, u):
+        if not self.started:
+            self.x1, self.x2, self.u = u, np.zeros_like(u), u
+            self.started = True
+            return self.x2
+        p00, p01, p10, p11, g00, g01, g10, g11 = self.c
+        a, b, u0, u1 = self.x1, self.x2, self.u, u
+        self.x1 = p00 * a + p01 * b + g00 * u0 + g10 * u1
+        self.x2 = p10 * a + p11 * b + g01 * u0 + g11 * u1
+        self.u = u1
+        return self.x2
+
+
+class BatchAllocation:
+    """``position.PositionAllocation`` per lane; the heading comes from the shared reference velocity."""
+
+    def __init__(self, mg, cdv, min_speed: float, b: int):
+        self.mg, self.cdv, self.min_speed = mg, cdv, min_speed
+        self.yaw = np.zeros(b)
+        self.q_prev = np.zeros((4, b))
+        self.q_prev[0] = 1.0
+        self.has_prev = np.zeros(b, bool)
+
+    def step(self, f_com, v_com, v_heading, yaw_cmd):
+        c = self.cdv
+        r0x = f_com[0] + c * v_com[0] * abs(v_com[0])
+        r0y = f_com[1] + c * v_com[1] * abs(v_com[1])
+        r0z = f_com[2] - self.mg + c * v_com[2] * abs(v_com[2])
+        thrust = np.sqrt(r0x * r0x + r0y * r0y + r0z * r0z)
+        fall = thrust < 1e-9
+        r3 = (-r0x / thrust, -r0y / thrust, -r0z / thrust)
+        if yaw_cmd is not None:
+            self.yaw = np.where(fall, self.yaw, yaw_cmd)
+        elif math.hypot(v_heading[0], v_heading[1]) > self.min_speed:
+            self.yaw = np.where(fall, self.yaw, math.atan2(v_heading[1], v_heading[0]))
+        y0 = float(self.yaw[0])
+        if (self.yaw == y0).all():
+            ca, sa = math.cos(y0), math.sin(y0)
+        else:
+            ca, sa = np.cos(self.yaw), np.sin(self.yaw)
+        bx, by = -sa, ca
+        r1 = (by * r3[2], -bx * r3[2], bx * r3[1] - by * r3[0])
+        n = np.sqrt(r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2])
+        flat = n < 1e-9
+        r1 = (r1[0] / n, r1[1] / n, r1[2] / n)
+        r2 = (
+            r3[1] * r1[2] - r3[2] * r1[1],
+            r3[2] * r1[0] - r3[0] * r1[2],
+            r3[0] * r1[1] - r3[1] * r1[0],
+        )
+        q = quat_from_matrix(r1, r2, r3)
+        dot = q[0] * self.q_prev[0] + q[1] * self.q_prev[1] + q[2] * self.q_prev[2] + q[3] * self.q_prev[3]
+        q = np.where(self.has_prev & (dot < 0.0), -q, q)
+        keep = fall | flat
+        q = np.where(keep, self.q_prev, q)
+        self.q_prev = q
+        self.has_prev = self.has_prev | ~keep
+        return q, np.where(fall, 0.0, thrust)
+
+
+def quat_from_matrix(r1, r2, r3) -> np.ndarray:
+    """``quat.quat_from_matrix`` (Shepperd) per lane, for the matrix with columns r1, r2, r3."""
+    c11, c12, c13 = r1[0], r2[0], r3[0]
+    c21, c22, c23 = r1[1], r2[1], r3[1]
+    c31, c32, c33 = r1[2], r2[2], r3[2]
+    tr = c11 + c22 + c33
+    m1 = (tr >= c11) & (tr >= c22) & (tr >= c33)
+
+    def pos(x):
+        return np.where(x > 0.0, x, 0.0)  # max(0.0, x) as Python computes it
+
+    a = 0.5 * np.sqrt(pos(1.0 + tr))
+    f = 0.25 / a
+    q = np.array([a, (c32 - c23) * f, (c13 - c31) * f, (c21 - c12) * f])
+    if not m1.all():
+        m2 = ~m1 & (c11 >= c22) & (c11 >= c33)
+        m3 = ~m1 & ~m2 & (c22 >= c33)
+        m4 = ~m1 & ~m2 & ~m3
+        b = 0.5 * np.sqrt(pos(1.0 + c11 - c22 - c33))
+        f = 0.25 / b
+        q = np.where(m2, np.array([(c32 - c23) * f, b, (c12 + c21) * f, (c13 + c31) * f]), q)
+        c = 0.5 * np.sqrt(pos(1.0 - c11 + c22 - c33))
+        f = 0.25 / c
+        q = np.where(m3, np.array([(c13 - c31) * f, (c12 + c21) * f, c, (c23 + c32) * f]), q)
+        d = 0.5 * np.sqrt(pos(1.0 - c11 - c22 + c33))
+        f = 0.25 / d
+        q = np.where(m4, np.array([(c21 - c12) * f, (c13 + c31) * f, (c23 + c32) * f, d]), q)
+    n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    q = np.array([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
+    first = np.where(q[1] != 0.0, q[1], np.where(q[2] != 0.0, q[2], q[3]))
+    flip = (q[0] < 0.0) | ((q[0] == 0.0) & (first < 0.0))
+    return np.where(flip, -q, q)
+
+
+def allocate(m_com, thrust_n, omega_body, rotor_rad_s, p) -> tuple[np.ndarray, np.ndarray]:
+    """``motors.MotorAllocation.allocate`` per lane: (Omega (4, B), saturated (B,)).
+
+    ``p``: the per-lane constants (inv_k4, inv_kd4, inv_kt4, jr, omega_max, w_max). One function, so the
+    desaturation policy can be swapped in one place.
+    """
+    inv_k4, inv_kd4, inv_kt4, jr, omega_max, w_max = p
+    s = -rotor_rad_s[0] + rotor_rad_s[1] - rotor_rad_s[2] + rotor_rad_s[3]
+    mx = (m_com[0] - jr * s * omega_body[1]) * inv_k4
+    my = (m_com[1] - -jr * s * omega_body[0]) * inv_k4
+    mz = m_com[2] * inv_kd4
+    wt = np.where(thrust_n > 0.0, thrust_n * inv_kt4, 0.0)
+    bad = ~(np.isfinite(mx) & np.isfinite(my) & np.isfinite(mz) & np.isfinite(wt))
+    sat = bad.copy()
+    if bad.any():
+        mx, my, mz = np.where(bad, 0.0, mx), np.where(bad, 0.0, my), np.where(bad, 0.0, mz)
+        wt = np.where(np.isfinite(wt), wt, 0.0)
+    over = wt > w_max
+    wt = np.where(over, w_max, wt)
+    sat |= over
+    lim = 4.0 * w_max
+    big = np.maximum(abs(mx), abs(my))
+    over = big > lim
+    if over.any():
+        mx, my = np.where(over, mx * (lim / big), mx), np.where(over, my * (lim / big), my)
+        sat |= over
+    over = abs(mz) > lim
+    if over.any():
+        mz = np.where(over, np.copysign(lim, mz), mz)
+        sat |= over
+    rp = np.array([_SX[i] * mx + _SY[i] * my for i in range(4)])
+    yaw = np.array([_SZ[i] * mz for i in range(4)])
+    full = wt + rp + yaw
+    out_of_range = (full.min(axis=0) < 0.0) | (full.max(axis=0) > w_max)
+    if out_of_range.any():
+        sat |= out_of_range
+        s_rp = _max_scale(wt, rp, w_max)
+        with_rp = wt + s_rp * rp
+        s_yaw = np.where(s_rp == 1.0, _max_scale(with_rp, yaw, w_max), 0.0)
+        full = np.where(out_of_range, with_rp + s_yaw * yaw, full)
+    out = np.where(full <= 0.0, 0.0, np.where(full >= w_max, omega_max, np.sqrt(np.where(full > 0.0, full, 0.0))))
+    return out, sat
+
+
+def _max_scale(base, delta, hi):
+    """``motors._max_scale`` per lane: largest s in [0, 1] with 0 <= base + s delta <= hi."""
+    s = np.ones(delta.shape[1:])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(delta.shape[0]):
+            b = base if np.ndim(base) < 2 else base[i]
+            d = delta[i]
+            up = (d > 0.0) & (b + d > hi)
+            down = ~up & (d < 0.0) & (b + d < 0.0)
+            s = np.where(up, np.minimum(s, (hi - b) / d), s)
+            s = np.where(down, np.minimum(s, -b / d), s)
+    return np.where(s > 0.0, s, 0.0)
+
+
+class BatchTlc:
+    """``TlcController`` for B lanes, position mode, quaternion attitude law. ``step(nav, ref, t)`` takes
+    the navigation sample as four arrays (pos (3, B), vel (3, B), q (4, B), omega (3, B))."""
+
+    def __init__(self, vehicles: list[Vehicle], gains: Gains, control_hz: int, structure: str | None = None):
+        self.b = b = len(vehicles)
+        self.gains, self.dt = gains, 1.0 / control_hz
+        self.structure = structure or gains.structure
+        if self.structure not in ("improved", "traditional"):
+            raise ValueError(f"structure must be improved or traditional, not {self.structure!r}")
+        self.improved = self.structure == "improved"
+        g, z, dt = gains, gains.diff_zeta, self.dt
+
+        def col(f):
+            return np.array([float(f(v)) for v in vehicles])
+
+        m = col(lambda v: v.mass_kg)
+        mg, cdv = col(lambda v: v.mass_kg * v.gravity_m_s2), col(lambda v: v.cdv)
+        # position outer
+        po = g.position_outer
+        self.po_kp, self.po_ki = _c(po.alpha2), _c(po.alpha1)
+        self.po_diff = BatchDiff(g.diff_position_wn, z, dt)
+        # position inner: K = m alpha, per lane
+        pi = g.position_inner
+        self.m = m
+        self.pi_kp = np.array([m * pi.alpha2[i] for i in range(3)])
+        self.pi_ki = np.array([m * pi.alpha1[i] for i in range(3)])
+        self.pi_diff = BatchDiff(g.diff_velocity_wn, z, dt)
+        self.alloc_com = BatchAllocation(mg, cdv, g.heading_min_speed_m_s, b)
+        self.alloc_nom = BatchAllocation(mg, cdv, g.heading_min_speed_m_s, b)
+        # attitude outer
+        ao = g.attitude_outer
+        self.ao_a1, self.ao_a2 = ao.alpha1, ao.alpha2
+        self.body_axes = g.attitude_gains_body_axes
+        self.ao_diff = BatchDiff(g.diff_quaternion_wn, z, dt)
+        # attitude inner
+        ai = g.attitude_inner
+        self.j = tuple(col(lambda v, k=k: (v.jxx, v.jyy, v.jzz, v.jxz)[k]) for k in range(4))
+        self.ai_a1, self.ai_a2 = ai.alpha1, ai.alpha2
+        self.ai_diff = BatchDiff(g.diff_rate_wn, z, dt)
+        # motors (the same expressions as MotorAllocation.__init__)
+        k = col(lambda v: math.sqrt(2.0) / 4.0 * v.diagonal_m * v.kt)
+        self.motor = (1.0 / (4 * k), col(lambda v: 1.0 / (4 * v.kd)), col(lambda v: 1.0 / (4 * v.kt)),
+                      col(lambda v: v.rotor_inertia_kg_m2), col(lambda v: v.omega_max_rad_s),
+                      col(lambda v: v.omega_max_rad_s ** 2))
+        zero3 = np.zeros((3, b))
+        self.po_integ, self.pi_integ, self.ai_integ = zero3.copy(), zero3.copy(), zero3.copy()
+        self.ao_integ = np.zeros((4, b))
+        self.saturated = np.zeros(b, bool)
+        self.saturated_count = np.zeros(b, np.int64)
+        self.last_rad_s = np.tile(col(lambda v: v.hover_omega_rad_s), (4, 1))
+        self.q_com = np.zeros((4, b))
+        self.q_com[0] = 1.0
+
+    def step(self, nav, ref, t_s: float) -> np.ndarray:
+        """Motor speed command Omega_1..4 (rad/s), shape (4, B), answering one navigation sample per lane."""
+        p_sen, v_sen, q_sen, w_sen = nav
+        integrate = ~self.saturated
+        dt = self.dt
+        g = self.gains
+        # position outer (PositionOuter.step)
+        p_nom = ref.pos_ned_m
+        d = self.po_diff.step(np.array(p_nom))
+        e = p_sen - _c(p_nom)
+        self.po_integ = np.where(integrate, self.po_integ + e * dt, self.po_integ)
+        v_nom = _c(ref.vel_ned_m_s) if g.analytic_reference_derivatives else _c(d)
+        v_com = v_nom - self.po_kp * e - self.po_ki * self.po_integ
+        # position inner (PositionInner.step)
+        v_in = v_com if self.improved else v_nom
+        dv = self.pi_diff.step(v_in)
+        e = v_sen - v_com
+        self.pi_integ = np.where(integrate, self.pi_integ + e * dt, self.pi_integ)
+        f_nom = self.m * dv
+        f_com = f_nom - self.pi_kp * e - self.pi_ki * self.pi_integ
+        v_head = v_nom[:, 0]
+        q_com, thrust = self.alloc_com.step(f_com, v_com, v_head, ref.yaw_rad)
+        if self.improved:
+            q_nom = q_com
+        else:
+            q_nom, _ = self.alloc_nom.step(f_nom, v_nom, v_head, ref.yaw_rad)
+        self.q_com = q_com
+        omega_com, omega_nom = self._attitude_outer(q_sen, q_com, q_nom, integrate)
+        omega_in = omega_com if self.improved else omega_nom
+        m_com = self._attitude_inner(w_sen, omega_com, omega_in, integrate)
+        out, sat = allocate(m_com, thrust, w_sen, self.last_rad_s, self.motor)
+        self.saturated = sat
+        self.saturated_count += sat
+        self.last_rad_s = out
+        return out
+
+    def _attitude_outer(self, q_sen, q_com, q_nom, integrate):
+        """AttitudeOuter.step: (omega_com, omega_nom)."""
+        a, b, c, d = q_nom
+        flip = a * q_com[0] + b * q_com[1] + c * q_com[2] + d * q_com[3] < 0.0
+        q_com = np.where(flip, -q_com, q_com)
+        flip = q_sen[0] * q_com[0] + q_sen[1] * q_com[1] + q_sen[2] * q_com[2] + q_sen[3] * q_com[3] < 0.0
+        q_sen = np.where(flip, -q_sen, q_sen)
+        da, db, dc, dd = self.ao_diff.step(q_nom)
+        p = 2.0 * (-b * da + a * db + d * dc - c * dd)
+        q = 2.0 * (-c * da - d * db + a * dc + b * dd)
+        r = 2.0 * (-d * da + c * db - b * dc + a * dd)
+        err = q_sen - q_com
+        self.ao_integ = np.where(integrate, self.ao_integ + err * self.dt, self.ao_integ)
+        e0, e1, e2, e3 = err
+        a1, a2 = self.ao_a1, self.ao_a2
+        u0 = 0.5 * (-p * e1 - q * e2 - r * e3)
+        u1 = 0.5 * (p * e0 + r * e2 - q * e3)
+        u2 = 0.5 * (q * e0 - r * e1 + p * e3)
+        u3 = 0.5 * (r * e0 + q * e1 - p * e2)
+        i0, i1, i2, i3 = self.ao_integ
+        if self.body_axes:
+            cx = 2.0 * (-b * u0 + a * u1 + d * u2 - c * u3) + a2[0] * 2.0 * (-b * e0 + a * e1 + d * e2 - c * e3) \
+                + a1[0] * 2.0 * (-b * i0 + a * i1 + d * i2 - c * i3)
+            cy = 2.0 * (-c * u0 - d * u1 + a * u2 + b * u3) + a2[1] * 2.0 * (-c * e0 - d * e1 + a * e2 + b * e3) \
+                + a1[1] * 2.0 * (-c * i0 - d * i1 + a * i2 + b * i3)
+            cz = 2.0 * (-d * u0 + c * u1 - b * u2 + a * u3) + a2[2] * 2.0 * (-d * e0 + c * e1 - b * e2 + a * e3) \
+                + a1[2] * 2.0 * (-d * i0 + c * i1 - b * i2 + a * i3)
+        else:
+            y0 = u0
+            y1 = u1 + a2[0] * e1 + a1[0] * i1
+            y2 = u2 + a2[1] * e2 + a1[1] * i2
+            y3 = u3 + a2[2] * e3 + a1[2] * i3
+            cx = 2.0 * (-b * y0 + a * y1 + d * y2 - c * y3)
+            cy = 2.0 * (-c * y0 - d * y1 + a * y2 + b * y3)
+            cz = 2.0 * (-d * y0 + c * y1 - b * y2 + a * y3)
+        return np.array([p - cx, q - cy, r - cz]), np.array([p, q, r])
+
+    def _attitude_inner(self, omega_sen, omega_com, omega_in, integrate):
+        """AttitudeInner.step: M_com (3, B)."""
+        jxx, jyy, jzz, jxz = self.j
+        p, q, r = omega_in
+        dp, dq, dr = self.ai_diff.step(omega_in)
+        err = omega_sen - omega_com
+        self.ai_integ = integ = np.where(integrate, self.ai_integ + err * self.dt, self.ai_integ)
+        hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
+        mx = jxx * dp - jxz * dr + (q * hz - r * hy)
+        my = jyy * dq + (r * hx - p * hz)
+        mz = jzz * dr - jxz * dp + (p * hy - q * hx)
+        ex, ey, ez = err
+        a1, a2 = self.ai_a1, self.ai_a2
+        jex, jey, jez = jxx * ex - jxz * ez, jyy * ey, jzz * ez - jxz * ex
+        sx, sy, sz = a2[0] * ex, a2[1] * ey, a2[2] * ez
+        ix, iy, iz = a1[0] * integ[0], a1[1] * integ[1], a1[2] * integ[2]
+        kx = (hy * ez - hz * ey) - (q * jez - r * jey) + jxx * sx - jxz * sz + jxx * ix - jxz * iz
+        ky = (hz * ex - hx * ez) - (r * jex - p * jez) + jyy * sy + jyy * iy
+        kz = (hx * ey - hy * ex) - (p * jey - q * jex) + jzz * sz - jxz * sx + jzz * iz - jxz * ix
+        return np.array([mx - kx, my - ky, mz - kz])
