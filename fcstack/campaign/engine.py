@@ -19,6 +19,10 @@ from fcstack.params import Gains, Scenario, Vehicle
 from fcstack.trajectory import make_reference
 from sitl.batch import BatchWorld
 
+METRIC_COLUMNS = ("pos_err_max_m", "pos_err_rms_m", "pos_err_final_m", "vel_err_rms_m_s", "xi_max",
+                  "saturated_fraction", "motor_max_rad_s", "flown_s", "diverged_at_s")
+FLAG_COLUMNS = ("stable", "passed", "diverged", "nonfinite")
+
 
 def f32(x: np.ndarray) -> np.ndarray:
     """Round to float32 and back, as a value crossing the MAVLink wire is (``fcstack.sim.f32``)."""
@@ -90,3 +94,22 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
         trace = BatchTrace(np.array(rec["t"]), np.array(rec["pos"]), np.array(rec["ref_pos"]), np.array(rec["xi"]),
                            np.array(rec["moving"]))
     return metrics.result(), trace
+
+
+def fly_draws(spec, indices, record: bool = False, record_every: int = 25):
+    """Fly draws ``indices`` of a ``CampaignSpec`` as one batch: (columns, trace or None).
+
+    ``columns``: ``index``, every dispersed parameter and every metric, one entry per draw, in order.
+    """
+    draws = [spec.draw(int(i)) for i in indices]
+    metrics, trace = fly_batch(spec.vehicle, spec.gains, [d.vehicle for d in draws], [d.scenario for d in draws],
+                               [d.noise_seed for d in draws], spec.criteria, spec.duration_s, spec.structure,
+                               record, record_every)
+    cols: dict[str, np.ndarray] = {"index": np.array([d.index for d in draws], np.int64)}
+    for name in spec.parameter_names:
+        cols[name] = np.array([d.params[name] for d in draws])
+    for name in METRIC_COLUMNS:
+        cols[name] = np.asarray(metrics[name], float)
+    for name in FLAG_COLUMNS:
+        cols[name] = np.asarray(metrics[name], bool)
+    return cols, trace

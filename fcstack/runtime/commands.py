@@ -91,6 +91,24 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("file", help="MCAP flight log")
     p.add_argument("-o", "--out", metavar="DIR", required=True, help="folder for the PNG files")
 
+    # --- fcstack campaign (issue 11) ---
+    from argparse import RawDescriptionHelpFormatter
+
+    from fcstack.campaign.command import HELP as CAMPAIGN_HELP
+
+    p = sub.add_parser("campaign", help="Monte Carlo campaign of dispersed flights (vectorized, on Dask)",
+                       description=CAMPAIGN_HELP, formatter_class=RawDescriptionHelpFormatter,
+                       usage="fcstack campaign SPEC [options] | fcstack campaign rerun OUT INDEX --log FILE")
+    p.add_argument("spec", metavar="SPEC", help="campaign file or built-in name, or the word rerun")
+    p.add_argument("rest", nargs="*", metavar="OUT INDEX", help="for rerun: the campaign folder and the draw")
+    p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler to use (default: a local cluster)")
+    p.add_argument("--workers", type=int, metavar="N", help="local cluster worker processes (default: one per core)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: ./flights/campaign-<name>-<time>)")
+    p.add_argument("--resume", action="store_true", help="complete the campaign already in --out")
+    p.add_argument("--log", metavar="FILE", help="rerun: the MCAP flight log to write")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    # --- end fcstack campaign ---
+
     p = sub.add_parser("bench", help="measure controller, codec, loop latency and lockstep speed",
                        description="Benchmarks: controller step, MAVLink encode/decode, UDP loopback latency, "
                        "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
@@ -112,6 +130,10 @@ def dispatch(args) -> int:
         from fcstack.runtime import logcmds
 
         return {"log": logcmds.cmd_log, "replay": logcmds.cmd_replay, "plot": logcmds.cmd_plot}[args.command](args)
+    if args.command == "campaign":  # fcstack campaign (issue 11)
+        from fcstack.campaign.command import cmd_campaign
+
+        return cmd_campaign(args)
     if args.command == "bench":
         from fcstack.bench import cmd_bench
 

@@ -16,8 +16,9 @@ from fcstack.logs import (
 )
 
 
-def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -> FlightLogWriter:
-    """``config``: flat strings describing the run (controller settings, trajectory, rates)."""
+def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, extra: dict | None = None) -> FlightLogWriter:
+    """``config``: flat strings describing the run (controller settings, trajectory, rates); ``extra``: more
+    metadata records (name -> flat string map)."""
     target = path or default_log_path(kind)
     meta = {"fcstack": {"kind": kind, "version": __version__}, "run": {k: str(v) for k, v in config.items()}}
     # The parameter files also as metadata records, so any MCAP tool shows them without unpacking.
@@ -26,6 +27,7 @@ def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -
         if text:
             table = tomllib.loads(text if isinstance(text, str) else text.decode())
             meta[name] = params_metadata(str(table.get("name", name)), table)
+    meta.update(extra or {})
     return FlightLogWriter(target, meta, attachments, time_base=TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME,
                            command_line=shlex.join(sys.argv))
 
