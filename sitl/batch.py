@@ -20,6 +20,10 @@ from sitl.sensors import NavSensor
 from sitl.world import World, initial_state
 
 
+# rows of (a, b, c, d, -a, -b, -c, -d) for eq. 5's three columns (see BatchPlant.derivative)
+_QUAT_ROWS = [5, 0, 3, 6, 6, 7, 0, 1, 7, 2, 5, 0]
+
+
 def _col(objs, attr: str) -> np.ndarray:
     return np.array([float(getattr(o, attr)) for o in objs])
 
@@ -35,65 +39,86 @@ class BatchPlant:
         self.j = tuple(np.array([p.j[i] for p in plants]) for i in range(4))
         self.jinv = tuple(np.array([p.jinv[i] for p in plants]) for i in range(4))
         self._k = [np.empty((STATE_SIZE, self.b)) for _ in range(4)]
+        self._tmp = np.empty((STATE_SIZE, self.b))
+        self.mg = np.array([p.m * p.g for p in plants])  # the scalar plant's m * self.g, once
+        self.cdv_col = self.cdv.reshape(1, -1)
+        self.no_jxz = not self.j[3].any()
 
     def derivative(self, x, cmd, f_ext, m_ext, out):
-        vx, vy, vz = x[3], x[4], x[5]
+        """``Plant.derivative`` into ``out`` (21, B). Shared subexpressions are computed once, and the
+        J_xz terms are dropped when every J_xz is 0 (x - 0 * y == x for finite y): the same doubles."""
+        vel = x[3:6]
         a, b, c, d = x[6], x[7], x[8], x[9]
         p, q, r = x[10], x[11], x[12]
-        o1, o2, o3, o4 = np.minimum(np.maximum(x[13:17], 0.0), self.omega_max)
-        w1, w2, w3, w4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
+        o1, o2, o3, o4 = o = np.minimum(np.maximum(x[13:17], 0.0), self.omega_max)
+        w1, w2, w3, w4 = o * o
         k = self.k
-        thrust = self.kt * (w1 + w2 + w3 + w4)
-        s = -o1 + o2 - o3 + o4
-        jr = self.jr
-        mx = k * (-w1 - w2 + w3 + w4) + jr * s * q + m_ext[0]
-        my = k * (w1 - w2 - w3 + w4) - jr * s * p + m_ext[1]
+        neg_thrust = -(self.kt * (w1 + w2 + w3 + w4))
+        jrs = self.jr * (-o1 + o2 - o3 + o4)
+        mx = k * (-w1 - w2 + w3 + w4) + jrs * q + m_ext[0]
+        my = k * (w1 - w2 - w3 + w4) - jrs * p + m_ext[1]
         mz = self.kd * (-w1 + w2 - w3 + w4) + m_ext[2]
-        cdv, m = self.cdv, self.m
-        fx = -thrust * 2.0 * (b * d + a * c) - cdv * vx * abs(vx) + f_ext[0]
-        fy = -thrust * 2.0 * (c * d - a * b) - cdv * vy * abs(vy) + f_ext[1]
-        fz = -thrust * (a * a - b * b - c * c + d * d) + m * self.g - cdv * vz * abs(vz) + f_ext[2]
+        drag = self.cdv_col * vel * abs(vel)
+        t2 = neg_thrust * 2.0
+        m = self.m
+        np.divide(t2 * (b * d + a * c) - drag[0] + f_ext[0], m, out=out[3])
+        np.divide(t2 * (c * d - a * b) - drag[1] + f_ext[1], m, out=out[4])
+        np.divide(neg_thrust * (a * a - b * b - c * c + d * d) + self.mg - drag[2] + f_ext[2], m, out=out[5])
         jxx, jyy, jzz, jxz = self.j
-        hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
+        ixx, iyy, izz, ixz = self.jinv
+        if self.no_jxz:
+            hx, hy, hz = jxx * p, jyy * q, jzz * r
+        else:
+            hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
         tx = mx - (q * hz - r * hy)
         ty = my - (r * hx - p * hz)
         tz = mz - (p * hy - q * hx)
-        ixx, iyy, izz, ixz = self.jinv
-        out[0:3] = x[3:6]
-        out[3] = fx / m
-        out[4] = fy / m
-        out[5] = fz / m
-        out[6] = 0.5 * (-b * p - c * q - d * r)
-        out[7] = 0.5 * (a * p - d * q + c * r)
-        out[8] = 0.5 * (d * p + a * q - b * r)
-        out[9] = 0.5 * (-c * p + b * q + a * r)
-        out[10] = ixx * tx + ixz * tz
-        out[11] = iyy * ty
-        out[12] = ixz * tx + izz * tz
+        out[0:3] = vel
+        # eq. 5 as three (4, B) products: rows (-b, a, d, -c) p + (-c, -d, a, b) q + (-d, c, -b, a) r, the
+        # scalar plant's sums in its order (x - y z == x + (-y) z exactly)
+        quat = x[6:10]
+        g = np.concatenate((quat, -quat))[_QUAT_ROWS]
+        np.multiply(0.5, g[0:4] * p + g[4:8] * q + g[8:12] * r, out=out[6:10])
+        if self.no_jxz:
+            np.multiply(ixx, tx, out=out[10])
+            np.multiply(izz, tz, out=out[12])
+        else:
+            np.add(ixx * tx, ixz * tz, out=out[10])
+            np.add(ixz * tx, izz * tz, out=out[12])
+        np.multiply(iyy, ty, out=out[11])
         out[13:17] = x[17:21]
-        out[17:21] = self.wn2 * (cmd - x[13:17]) - self.two_zw * x[17:21]
+        np.subtract(self.wn2 * (cmd - x[13:17]), self.two_zw * x[17:21], out=out[17:21])
         return out
 
     def step(self, x, cmd, dt: float, f_ext, m_ext) -> np.ndarray:
-        """One RK4 step with the command and disturbances held; quaternion renormalized, rotors limited."""
+        """One RK4 step with the command and disturbances held; quaternion renormalized, rotors limited.
+
+        The stage sums are formed in place, in ``Plant.step``'s order (a + b == b + a exactly)."""
         f = self.derivative
         k1, k2, k3, k4 = self._k
+        t = self._tmp
         f(x, cmd, f_ext, m_ext, k1)
         h = 0.5 * dt
-        f(x + h * k1, cmd, f_ext, m_ext, k2)
-        f(x + h * k2, cmd, f_ext, m_ext, k3)
-        f(x + dt * k3, cmd, f_ext, m_ext, k4)
+        f(np.add(x, np.multiply(h, k1, out=t), out=t), cmd, f_ext, m_ext, k2)
+        f(np.add(x, np.multiply(h, k2, out=t), out=t), cmd, f_ext, m_ext, k3)
+        f(np.add(x, np.multiply(dt, k3, out=t), out=t), cmd, f_ext, m_ext, k4)
         s = dt / 6.0
-        y = x + s * (k1 + 2.0 * (k2 + k3) + k4)
+        np.add(k2, k3, out=t)
+        t *= 2.0
+        np.add(k1, t, out=t)
+        t += k4
+        t *= s
+        y = x + t
         n = np.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
         y[6:10] /= n
         om = self.omega_max
         rot, rate = y[13:17], y[17:21]
-        low, high = rot < 0.0, rot > om
-        rate[low & (rate < 0.0)] = 0.0
-        rate[high & (rate > 0.0)] = 0.0
-        rot[low] = 0.0
-        np.copyto(rot, np.broadcast_to(om, rot.shape), where=high)
+        if not (rot.min() >= 0.0 and (rot <= om).all()):
+            low, high = rot < 0.0, rot > om
+            rate[low & (rate < 0.0)] = 0.0
+            rate[high & (rate > 0.0)] = 0.0
+            rot[low] = 0.0
+            np.copyto(rot, np.broadcast_to(om, rot.shape), where=high)
         return y
 
 
