@@ -195,6 +195,14 @@ def bench_in_process(duration_s: float) -> dict:
     return {"sim_s": duration_s, "wall_s": round(wall, 3), "real_time_factor": round(duration_s / wall, 2)}
 
 
+def _bench_campaign(quick: bool) -> dict:
+    try:
+        from fcstack.campaign.bench import bench_campaign
+    except ImportError as e:  # the campaign extra is not installed
+        return {"error": f"needs fcstack[campaign]: {e}"}
+    return bench_campaign(quick)
+
+
 def machine() -> dict:
     return {"python": sys.version.split()[0], "implementation": platform.python_implementation(),
             "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
@@ -210,6 +218,7 @@ def cmd_bench(args) -> int:
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
+    out["campaign"] = _bench_campaign(quick)
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
@@ -217,6 +226,10 @@ def cmd_bench(args) -> int:
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
     }
+    if "error" not in out["campaign"]:
+        c = out["campaign"]
+        out["targets"]["campaign_vehicle_s_per_s_per_core>=1000"] = max(c["vehicle_s_per_s_per_core"].values()) >= 1000
+        out["targets"]["campaign_2_workers>=1.7x"] = c["scaling"]["speedup_2_vs_1_workers"] >= 1.7
     if args.json:
         print_json(out)
     else:

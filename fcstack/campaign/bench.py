@@ -1,0 +1,75 @@
+"""The campaign section of ``fcstack bench``: vectorized engine throughput per batch size beside the
+scalar path, and the speed-up of two Dask workers over one, in one run."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import replace
+
+from fcstack.campaign.spec import load_campaign
+
+
+def _engine(spec, b: int, first: int = 0) -> dict:
+    from fcstack.campaign.engine import fly_draws
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    fly_draws(spec, range(first, first + b))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim = b * spec.duration_s
+    return {"vehicle_s_per_s": round(sim / wall, 1), "vehicle_s_per_cpu_s": round(sim / cpu, 1),
+            "wall_s": round(wall, 3)}
+
+
+def _scalar(spec) -> dict:
+    from fcstack.campaign.rerun import fly_draw_scalar
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    fly_draw_scalar(spec, spec.draw(0))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"vehicle_s_per_s": round(spec.duration_s / wall, 1),
+            "vehicle_s_per_cpu_s": round(spec.duration_s / cpu, 1), "wall_s": round(wall, 3)}
+
+
+def _cluster_wall(spec, workers: int, tasks: int, batch: int) -> float:
+    from dask.distributed import Client, LocalCluster, wait
+
+    from fcstack.campaign.runner import run_batch
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40) as cluster, Client(cluster) as client:
+        # warm every worker (imports, first allocations) before the clock starts
+        wait([client.submit(run_batch, replace(spec, duration_s=0.1), i, 1, pure=False, workers=[w])
+              for i, w in enumerate(client.scheduler_info()["workers"])])
+        t0 = time.perf_counter()
+        wait([client.submit(run_batch, spec, i * batch, batch, pure=False) for i in range(tasks)])
+        return time.perf_counter() - t0
+
+
+def bench_campaign(quick: bool) -> dict:
+    """At 250 Hz control / 1 kHz physics (the robustness campaign's draws)."""
+    spec = load_campaign("robustness")
+    sim_s = 1.0 if quick else 4.0
+    sizes = (1, 64, 512) if quick else (1, 64, 512, 2048)
+    eng = replace(spec, duration_s=sim_s)
+    out: dict = {"sim_s_per_vehicle": sim_s, "control_hz": spec.scenario.control_hz,
+                 "physics_hz": spec.scenario.physics_hz, "load_average_1min": round(os.getloadavg()[0], 2)}
+    per = {str(b): _engine(eng, b) for b in sizes}
+    scalar = _scalar(replace(spec, duration_s=2.0 if quick else 8.0))
+    out["vehicle_s_per_s_per_core"] = {b: r["vehicle_s_per_s"] for b, r in per.items()}
+    out["vehicle_s_per_cpu_s"] = {b: r["vehicle_s_per_cpu_s"] for b, r in per.items()}
+    out["scalar_vehicle_s_per_s"] = scalar["vehicle_s_per_s"]
+    out["scalar_vehicle_s_per_cpu_s"] = scalar["vehicle_s_per_cpu_s"]
+    best = max(out["vehicle_s_per_s_per_core"].items(), key=lambda kv: kv[1])
+    out["best_batch_size"] = int(best[0])
+    out["speedup_vs_scalar_at_best"] = round(best[1] / scalar["vehicle_s_per_s"], 1)
+    tasks, batch = 4, 128 if quick else 256
+    sc = replace(spec, duration_s=1.0 if quick else 2.0)
+    w1 = _cluster_wall(sc, 1, tasks, batch)
+    w2 = _cluster_wall(sc, 2, tasks, batch)
+    out["scaling"] = {"tasks": tasks, "batch_size": batch, "sim_s_per_vehicle": sc.duration_s,
+                      "wall_s_1_worker": round(w1, 3), "wall_s_2_workers": round(w2, 3),
+                      "speedup_2_vs_1_workers": round(w1 / w2, 2), "cpus": os.cpu_count()}
+    out["note"] = ("wall-clock figures on a machine that may be shared; vehicle_s_per_cpu_s counts this "
+                   "process's CPU time only")
+    return out
