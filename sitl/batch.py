@@ -162,7 +162,9 @@ class BatchNavSensor:
                                for n in ("d_pos", "d_vel", "d_att", "d_rate")])
         self.hist = np.empty((int(self.delay.max()) + 1, 13, b))
         self.hist[:] = x0[0:13]
-        self.lanes = np.arange(b)
+        self.lanes = np.arange(b)[None, :]
+        self.rows = np.arange(13)[:, None]
+        self.row_delay = np.repeat(self.delay, [r1 - r0 for r0, r1 in _CHANNEL_ROWS], axis=0)  # (13, B)
         self.k = 0
         self.noise = None
         if sensors[0].noise is not None:
@@ -203,18 +205,21 @@ class BatchNavSensor:
         self.k += 1
         self.hist[self.k % len(self.hist)] = x[0:13]
 
-    def _delayed(self, signal: int) -> np.ndarray:
-        r0, r1 = _CHANNEL_ROWS[signal]
-        slot = np.maximum(self.k - self.delay[signal], 0) % len(self.hist)
-        return self.hist[slot, r0:r1, self.lanes].T
+    def _delayed(self) -> np.ndarray:
+        """The 13 navigation rows of the state, each as old as its signal's delay, in one gather."""
+        slot = np.maximum(self.k - self.row_delay, 0) % len(self.hist)
+        return self.hist[slot, self.rows, self.lanes]
 
     def measure(self):
         """(pos (3, B), vel (3, B), q (4, B), omega (3, B)) as reported now."""
-        pos, vel, q, w = (self._delayed(i) for i in range(4))
+        nav = self._delayed()
+        pos, vel, q, w = nav[0:3], nav[3:6], nav[6:10], nav[10:13]
         if self.noise is None:
             return pos, vel, q, w
         gm, act = self.gm, self.active
-        if len(act):
+        if len(act) == 12:
+            self.gm = gm = self.phi * gm + self.drive * self._normals()
+        elif len(act):
             gm[act] = self.phi[act] * gm[act] + self.drive[act] * self._normals()
         pos = pos + gm[0:3]
         vel = vel + gm[3:6]
