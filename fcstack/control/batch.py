@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from fcstack.control.attitude import inner_moments, outer_feedback
 from fcstack.control.diff import _foh_coefficients
 from fcstack.params import Gains, Vehicle
 
@@ -290,47 +291,13 @@ class BatchTlc:
         r = 2.0 * (-d * da + c * db - b * dc + a * dd)
         err = q_sen - q_com
         self.ao_integ = np.where(integrate, self.ao_integ + err * self.dt, self.ao_integ)
-        e0, e1, e2, e3 = err
-        a1, a2 = self.ao_a1, self.ao_a2
-        u0 = 0.5 * (-p * e1 - q * e2 - r * e3)
-        u1 = 0.5 * (p * e0 + r * e2 - q * e3)
-        u2 = 0.5 * (q * e0 - r * e1 + p * e3)
-        u3 = 0.5 * (r * e0 + q * e1 - p * e2)
-        i0, i1, i2, i3 = self.ao_integ
-        if self.body_axes:
-            cx = 2.0 * (-b * u0 + a * u1 + d * u2 - c * u3) + a2[0] * 2.0 * (-b * e0 + a * e1 + d * e2 - c * e3) \
-                + a1[0] * 2.0 * (-b * i0 + a * i1 + d * i2 - c * i3)
-            cy = 2.0 * (-c * u0 - d * u1 + a * u2 + b * u3) + a2[1] * 2.0 * (-c * e0 - d * e1 + a * e2 + b * e3) \
-                + a1[1] * 2.0 * (-c * i0 - d * i1 + a * i2 + b * i3)
-            cz = 2.0 * (-d * u0 + c * u1 - b * u2 + a * u3) + a2[2] * 2.0 * (-d * e0 + c * e1 - b * e2 + a * e3) \
-                + a1[2] * 2.0 * (-d * i0 + c * i1 - b * i2 + a * i3)
-        else:
-            y0 = u0
-            y1 = u1 + a2[0] * e1 + a1[0] * i1
-            y2 = u2 + a2[1] * e2 + a1[1] * i2
-            y3 = u3 + a2[2] * e3 + a1[2] * i3
-            cx = 2.0 * (-b * y0 + a * y1 + d * y2 - c * y3)
-            cy = 2.0 * (-c * y0 - d * y1 + a * y2 + b * y3)
-            cz = 2.0 * (-d * y0 + c * y1 - b * y2 + a * y3)
+        cx, cy, cz = outer_feedback(q_nom, (p, q, r), err, self.ao_integ, self.ao_a1, self.ao_a2, self.body_axes)
         return np.array([p - cx, q - cy, r - cz]), np.array([p, q, r])
 
     def _attitude_inner(self, omega_sen, omega_com, omega_in, integrate):
         """AttitudeInner.step: M_com (3, B)."""
-        jxx, jyy, jzz, jxz = self.j
-        p, q, r = omega_in
         dp, dq, dr = self.ai_diff.step(omega_in)
         err = omega_sen - omega_com
         self.ai_integ = integ = np.where(integrate, self.ai_integ + err * self.dt, self.ai_integ)
-        hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
-        mx = jxx * dp - jxz * dr + (q * hz - r * hy)
-        my = jyy * dq + (r * hx - p * hz)
-        mz = jzz * dr - jxz * dp + (p * hy - q * hx)
-        ex, ey, ez = err
-        a1, a2 = self.ai_a1, self.ai_a2
-        jex, jey, jez = jxx * ex - jxz * ez, jyy * ey, jzz * ez - jxz * ex
-        sx, sy, sz = a2[0] * ex, a2[1] * ey, a2[2] * ez
-        ix, iy, iz = a1[0] * integ[0], a1[1] * integ[1], a1[2] * integ[2]
-        kx = (hy * ez - hz * ey) - (q * jez - r * jey) + jxx * sx - jxz * sz + jxx * ix - jxz * iz
-        ky = (hz * ex - hx * ez) - (r * jex - p * jez) + jyy * sy + jyy * iy
-        kz = (hx * ey - hy * ex) - (p * jey - q * jex) + jzz * sz - jxz * sx + jzz * iz - jxz * ix
-        return np.array([mx - kx, my - ky, mz - kz])
+        _, m_com = inner_moments(self.j, omega_in, (dp, dq, dr), err, integ, self.ai_a1, self.ai_a2)
+        return np.array(m_com)

@@ -15,7 +15,7 @@ def dispersed(n: int, seed: int = 3):
     rng = np.random.default_rng(seed)
     v0, s0 = load_vehicle(), load_scenario("case-b")
     vehicles, scenarios = [], []
-    for i in range(n):
+    for _ in range(n):
         f = rng.uniform(0.8, 1.2, 6)
         vehicles.append(replace(v0, mass_kg=v0.mass_kg * f[0], jxx=v0.jxx * f[1], jyy=v0.jyy * f[2],
                                 jzz=v0.jzz * f[3], motor_wn_rad_s=v0.motor_wn_rad_s * f[4], cdv=v0.cdv * f[5]))
