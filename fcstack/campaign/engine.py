@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcstack.campaign.metrics import Criteria, Metrics
+from fcstack.campaign.metrics import CUT_NAMES, Criteria, Metrics
 from fcstack.control.batch import BatchTlc
 from fcstack.link.nav import QUAT_NORM_TOL
 from fcstack.params import Gains, Scenario, Vehicle
@@ -20,7 +20,7 @@ from fcstack.trajectory import make_reference
 from sitl.batch import BatchWorld
 
 METRIC_COLUMNS = ("pos_err_max_m", "pos_err_rms_m", "pos_err_final_m", "vel_err_rms_m_s", "xi_max",
-                  "saturated_fraction", "motor_max_rad_s", "flown_s", "diverged_at_s")
+                  "saturated_fraction", *CUT_NAMES, "motor_max_rad_s", "flown_s", "diverged_at_s")
 FLAG_COLUMNS = ("stable", "passed", "diverged", "nonfinite")
 
 
@@ -59,6 +59,9 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
     s0 = scenarios[0]
     if s0.mode != "position":
         raise ValueError("campaigns fly position-mode scenarios")
+    if gains.analytic_reference_derivatives:
+        raise ValueError("the batch controller estimates the reference derivatives (analytic_reference_derivatives "
+                         "= false)")
     b = len(plant_vehicles)
     structure = structure or s0.structure or gains.structure
     ctrl = BatchTlc([ctrl_vehicle] * b, gains, s0.control_hz, structure)
@@ -85,7 +88,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
                 rec["ref_pos"].append(ref.pos_ned_m)
                 rec["xi"].append(attitude_error_xi(x[6:10], ctrl.q_com))
                 rec["moving"].append(moving.copy())
-            moving = metrics.update(t, x, ref, ctrl.q_com, cmd, ctrl.saturated, bad_nav)
+            moving = metrics.update(t, x, ref, ctrl.q_com, cmd, ctrl.cut, bad_nav)
             if not moving.any():
                 break
             world.advance(cmd, moving)

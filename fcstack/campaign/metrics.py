@@ -27,9 +27,7 @@ class Criteria:
     final_position_error_m: float = 3.0
 
 
-METRIC_NAMES = ("pos_err_max_m", "pos_err_rms_m", "pos_err_final_m", "vel_err_rms_m_s", "xi_max",
-                "saturated_fraction", "motor_max_rad_s", "flown_s")
-FLAG_NAMES = ("stable", "passed", "diverged", "nonfinite")
+CUT_NAMES = ("cut_roll_pitch_fraction", "cut_yaw_fraction", "cut_thrust_fraction")  # motors.CUT_LEVELS
 
 
 def attitude_error_xi(q, q_com) -> np.ndarray:
@@ -57,15 +55,17 @@ class Metrics:
         self.motor_max = z.copy()
         self.steps = np.zeros(b, np.int64)
         self.sat_steps = np.zeros(b, np.int64)
+        self.cut_steps = np.zeros((3, b), np.int64)
         self.converged = np.zeros(b, bool)
         self.diverged = np.zeros(b, bool)
         self.nonfinite = np.zeros(b, bool)
         self.stop_s = np.full(b, np.nan)
         self.t_last = 0.0
 
-    def update(self, t: float, x, ref, q_com, cmd, saturated, bad_nav) -> np.ndarray:
+    def update(self, t: float, x, ref, q_com, cmd, cut, bad_nav) -> np.ndarray:
         """One step: the true state x (21, B) at time t, the reference, the controller's attitude command
-        q_com (4, B), the motor command and saturation flag it answered with. Returns the lanes still moving."""
+        q_com (4, B), the motor command it answered with and the desaturation levels it cut (3, B).
+        Returns the lanes still moving."""
         c, mv = self.c, self.moving
         with np.errstate(invalid="ignore", over="ignore"):
             dp = x[0:3] - np.reshape(ref.pos_ned_m, (3, 1))
@@ -76,7 +76,8 @@ class Metrics:
             bad = bad_nav | ~np.isfinite(x).all(axis=0) | (abs(x[10]) + abs(x[11]) + abs(x[12]) > RATE_RUNAWAY_RAD_S)
             bad |= ~np.isfinite(xi)
             self.steps += mv
-            self.sat_steps += mv & saturated
+            self.sat_steps += mv & cut.any(axis=0)
+            self.cut_steps += mv & cut
             ok = mv & ~bad
             self.pe_max = np.where(ok, np.fmax(self.pe_max, pe), self.pe_max)
             self.pe_sq = np.where(ok, self.pe_sq + pe * pe, self.pe_sq)
@@ -110,6 +111,7 @@ class Metrics:
             "vel_err_rms_m_s": np.sqrt(self.ve_sq / n),
             "xi_max": self.xi_max,
             "saturated_fraction": sat_frac,
+            **{name: self.cut_steps[i] / n for i, name in enumerate(CUT_NAMES)},
             "motor_max_rad_s": self.motor_max,
             "flown_s": np.where(np.isnan(self.stop_s), self.t_last, self.stop_s),
             "diverged": diverged,

@@ -97,7 +97,7 @@ class _MetricTap:
         c = self._ctrl
         x = np.array(self.world.state, float).reshape(-1, 1)
         cmd = np.array([f32(v) for v in raw], float).reshape(4, 1)
-        self.metrics.update(t, x, ref, np.reshape(c.q_com, (4, 1)), cmd, np.array([c.motors.saturated]),
+        self.metrics.update(t, x, ref, np.reshape(c.q_com, (4, 1)), cmd, np.reshape(c.motors.cut, (3, 1)),
                             np.array([False]))
 
 

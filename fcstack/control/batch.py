@@ -131,7 +131,8 @@ def quat_from_matrix(r1, r2, r3) -> np.ndarray:
 
 
 def allocate(m_com, thrust_n, omega_body, rotor_rad_s, p) -> tuple[np.ndarray, np.ndarray]:
-    """``motors.MotorAllocation.allocate`` per lane: (Omega (4, B), saturated (B,)).
+    """``motors.MotorAllocation.allocate`` per lane: (Omega (4, B), cut (3, B)), ``cut`` the priority levels
+    (roll/pitch, yaw, thrust) this call had to cut; a lane is saturated where any is.
 
     ``p``: the per-lane constants (inv_k4, inv_kd4, inv_kt4, jr, omega_max, w_max). One function, so the
     desaturation policy can be swapped in one place.
@@ -142,50 +143,49 @@ def allocate(m_com, thrust_n, omega_body, rotor_rad_s, p) -> tuple[np.ndarray, n
     my = (m_com[1] - -jr * s * omega_body[0]) * inv_k4
     mz = m_com[2] * inv_kd4
     wt = np.where(thrust_n > 0.0, thrust_n * inv_kt4, 0.0)
-    bad = ~(np.isfinite(mx) & np.isfinite(my) & np.isfinite(mz) & np.isfinite(wt))
-    sat = bad.copy()
-    if bad.any():
-        mx, my, mz = np.where(bad, 0.0, mx), np.where(bad, 0.0, my), np.where(bad, 0.0, mz)
-        wt = np.where(np.isfinite(wt), wt, 0.0)
-    over = wt > w_max
-    wt = np.where(over, w_max, wt)
-    sat |= over
+    cut = np.array([~(np.isfinite(mx) & np.isfinite(my)), ~np.isfinite(mz), ~np.isfinite(wt)])
+    if cut.any():
+        mx, my = np.where(cut[0], 0.0, mx), np.where(cut[0], 0.0, my)
+        mz, wt = np.where(cut[1], 0.0, mz), np.where(cut[2], 0.0, wt)
     lim = 4.0 * w_max
+    wt = np.where(wt > lim, lim, wt)
     big = np.maximum(abs(mx), abs(my))
     over = big > lim
     if over.any():
         mx, my = np.where(over, mx * (lim / big), mx), np.where(over, my * (lim / big), my)
-        sat |= over
-    over = abs(mz) > lim
-    if over.any():
-        mz = np.where(over, np.copysign(lim, mz), mz)
-        sat |= over
+    mz = np.where(abs(mz) > lim, np.copysign(lim, mz), mz)
     rp = np.array([_SX[i] * mx + _SY[i] * my for i in range(4)])
     yaw = np.array([_SZ[i] * mz for i in range(4)])
     full = wt + rp + yaw
-    out_of_range = (full.min(axis=0) < 0.0) | (full.max(axis=0) > w_max)
-    if out_of_range.any():
-        sat |= out_of_range
-        s_rp = _max_scale(wt, rp, w_max)
-        with_rp = wt + s_rp * rp
-        s_yaw = np.where(s_rp == 1.0, _max_scale(with_rp, yaw, w_max), 0.0)
-        full = np.where(out_of_range, with_rp + s_yaw * yaw, full)
+    need = (full.min(axis=0) < 0.0) | (full.max(axis=0) > w_max)
+    if need.any():
+        desat, level = _desaturate(rp, yaw, mz, wt, w_max)
+        full = np.where(need, desat, full)
+        cut |= need & level
     out = np.where(full <= 0.0, 0.0, np.where(full >= w_max, omega_max, np.sqrt(np.where(full > 0.0, full, 0.0))))
-    return out, sat
+    return out, cut
 
 
-def _max_scale(base, delta, hi):
-    """``motors._max_scale`` per lane: largest s in [0, 1] with 0 <= base + s delta <= hi."""
-    s = np.ones(delta.shape[1:])
+def _desaturate(rp, yaw, mz, wt, w_max):
+    """``MotorAllocation._desaturate`` per lane: (Omega^2 (4, B), levels cut (3, B)); roll/pitch first, then
+    yaw, then collective thrust."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        for i in range(delta.shape[0]):
-            b = base if np.ndim(base) < 2 else base[i]
-            d = delta[i]
-            up = (d > 0.0) & (b + d > hi)
-            down = ~up & (d < 0.0) & (b + d < 0.0)
-            s = np.where(up, np.minimum(s, (hi - b) / d), s)
-            s = np.where(down, np.minimum(s, -b / d), s)
-    return np.where(s > 0.0, s, 0.0)
+        hi, lo = rp.max(axis=0), rp.min(axis=0)
+        a = np.where(hi > -lo, hi, -lo)
+        cut_rp = 2.0 * a > w_max
+        rp = np.where(cut_rp, (w_max / (2.0 * a)) * rp, rp)
+        # motors 2 and 4 (index 1, 3) turn +yaw for mz > 0, motors 1 and 3 for mz < 0
+        hi_up = np.where(mz > 0.0, np.maximum(rp[1], rp[3]), np.maximum(rp[0], rp[2]))
+        lo_down = np.where(mz > 0.0, np.minimum(rp[0], rp[2]), np.minimum(rp[1], rp[3]))
+        s = (w_max - (hi_up - lo_down)) / (2.0 * abs(mz))
+        cut_yaw = (mz != 0.0) & (s < 1.0)
+        s = np.where(s < 0.0, 0.0, s)
+        yaw = np.where(cut_yaw, s * yaw, yaw)
+    u = rp + yaw
+    t_lo, t_hi = -u.min(axis=0), w_max - u.max(axis=0)
+    low, high = wt < t_lo, wt > t_hi
+    t = np.where(low, t_lo, np.where(high, t_hi, wt))
+    return t + u, np.array([cut_rp, cut_yaw, low | (~low & high)])
 
 
 class BatchTlc:
@@ -237,6 +237,7 @@ class BatchTlc:
         self.po_integ, self.pi_integ, self.ai_integ = zero3.copy(), zero3.copy(), zero3.copy()
         self.ao_integ = np.zeros((4, b))
         self.saturated = np.zeros(b, bool)
+        self.cut = np.zeros((3, b), bool)
         self.saturated_count = np.zeros(b, np.int64)
         self.last_rad_s = np.tile(col(lambda v: v.hover_omega_rad_s), (4, 1))
         self.q_com = np.zeros((4, b))
@@ -272,8 +273,9 @@ class BatchTlc:
         omega_com, omega_nom = self._attitude_outer(q_sen, q_com, q_nom, integrate)
         omega_in = omega_com if self.improved else omega_nom
         m_com = self._attitude_inner(w_sen, omega_com, omega_in, integrate)
-        out, sat = allocate(m_com, thrust, w_sen, self.last_rad_s, self.motor)
-        self.saturated = sat
+        out, cut = allocate(m_com, thrust, w_sen, self.last_rad_s, self.motor)
+        self.cut = cut
+        self.saturated = sat = cut.any(axis=0)
         self.saturated_count += sat
         self.last_rad_s = out
         return out

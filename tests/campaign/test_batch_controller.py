@@ -42,14 +42,18 @@ def test_batch_allocation_matches_scalar_inside_and_beyond_the_limits():
     n = 4000
     m_com = rng.normal(0.0, 1.0, (3, n)) * np.array([[2.0], [2.0], [0.2]])
     m_com[:, :10] = np.nan
+    m_com[2, 10:40] = 0.0  # no yaw demand: the yaw level is never cut
+    m_com[:2, 40:60] = 0.0
     thrust = rng.uniform(-5.0, 120.0, n)
     w = rng.normal(0.0, 2.0, (3, n))
     rotor = rng.uniform(0.0, 1000.0, (4, n))
     ctrl = BatchTlc([v], load_gains(), 250)
-    got, sat = allocate(m_com, thrust, w, rotor, tuple(np.broadcast_to(x, (n,)) for x in ctrl.motor))
-    assert sat.any() and not sat.all()
+    got, cut = allocate(m_com, thrust, w, rotor, tuple(np.broadcast_to(x, (n,)) for x in ctrl.motor))
+    sat = cut.any(axis=0)
+    assert cut.any(axis=1).all() and not sat.all()
     for i in range(n):
         ma = MotorAllocation(v)
         want = ma.allocate(tuple(m_com[:, i]), float(thrust[i]), tuple(w[:, i]), tuple(rotor[:, i]))
         assert list(got[:, i]) == list(want), i
         assert bool(sat[i]) == ma.saturated
+        assert list(cut[:, i]) == list(ma.cut), i
