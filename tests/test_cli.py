@@ -69,7 +69,7 @@ def test_log_commands_reject_a_file_that_is_not_mcap(tmp_path):
 
 
 def test_help_explains_every_command():
-    for cmd in ("case", "sitl", "fly", "demo", "bench", "replay", "plot", "board"):
+    for cmd in ("case", "sitl", "fly", "demo", "bench", "replay", "plot", "board", "campaign"):
         r = fcstack(cmd, "--help")
         assert r.returncode == 0 and "usage: fcstack" in r.stdout, cmd
 
@@ -93,3 +93,6 @@ def test_bench_quick_reports_every_figure():
         assert key in d, key
     assert d["lockstep"]["ok"] and d["real_time"]["ok"]
     assert d["controller_step"]["median_us"] > 0 and d["lockstep"]["real_time_factor"] > 1.0
+    c = d["campaign"]
+    assert set(c["vehicle_s_per_s_per_core"]) == {"1", "64", "512"} and c["scalar_vehicle_s_per_s"] > 0
+    assert c["scaling"]["speedup_2_vs_1_workers"] > 0
