@@ -5,6 +5,7 @@ Output folder::
     campaign.toml, inputs/{scenario,vehicle,gains}.toml   what was flown (resume and rerun read these)
     manifest.json                                         name, draws, seed, batch size, fingerprint
     results/batch-NNNNNN.parquet                          one file per finished batch (draws k*bs ...)
+    results/track-NNNNNN.npz                              their positions at 5 Hz (for the plots)
     results.parquet                                       every draw, one row each (written at the end)
     summary.json, summary.txt, plots/*.png                see fcstack.campaign.summary
 
@@ -51,10 +52,49 @@ def batch_path(out: Path, first: int) -> Path:
     return out / RESULTS / f"batch-{first:06d}.parquet"
 
 
-def run_batch(spec: CampaignSpec, first: int, count: int) -> dict:
-    """The Dask task: fly draws first .. first + count - 1; plain numpy columns back."""
-    cols, _ = fly_draws(spec, range(first, first + count))
-    return cols
+TRACK_EVERY = 50  # control periods between the stored track points (5 Hz at 250 Hz)
+
+
+def run_batch(spec: CampaignSpec, first: int, count: int) -> tuple[dict, dict]:
+    """The Dask task: fly draws first .. first + count - 1. Back: the table's columns and the tracks
+    (positions at 5 Hz, float32), so the worst flights can be drawn without flying them again."""
+    cols, tr = fly_draws(spec, range(first, first + count), record=True, record_every=TRACK_EVERY)
+    track = {"index": cols["index"], "t": tr.t, "pos": tr.pos.astype(np.float32), "moving": tr.moving,
+             "ref_pos": tr.ref_pos}
+    return cols, track
+
+
+def write_track(path: Path, track: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez(f, **track)
+    os.replace(tmp, path)
+
+
+def read_tracks(out: Path, indices) -> dict | None:
+    """The stored tracks of draws ``indices``: t (N,), ref_pos (N, 3), pos (N, 3, K), moving (N, K); a batch
+    whose draws all stopped early has a shorter track, padded here (not moving)."""
+    want = [int(i) for i in indices]
+    found: dict[int, tuple] = {}
+    longest = None
+    for f in sorted((out / RESULTS).glob("track-*.npz")):
+        with np.load(f) as z:
+            idx = z["index"].tolist()
+            if longest is None or len(z["t"]) > len(longest[0]):
+                longest = (z["t"], z["ref_pos"])
+            for i in want:
+                if i in idx and i not in found:
+                    k = idx.index(i)
+                    found[i] = (z["pos"][:, :, k], z["moving"][:, k])
+    if longest is None or len(found) < len(want):
+        return None
+    n = len(longest[0])
+    pos = np.full((n, 3, len(want)), np.nan, np.float32)
+    moving = np.zeros((n, len(want)), bool)
+    for j, i in enumerate(want):
+        p, m = found[i]
+        pos[:len(p), :, j], moving[:len(m), j] = p, m
+    return {"t": longest[0], "ref_pos": longest[1], "pos": pos, "moving": moving}
 
 
 def write_table(path: Path, cols: dict) -> None:
@@ -189,7 +229,9 @@ def run_campaign(spec: CampaignSpec, out: str | Path, scheduler: str | None = No
         futures = {client.submit(run_batch, spec, r.start, len(r), pure=False): r for r in todo}
         for fut in as_completed(futures):
             r = futures[fut]
-            write_table(batch_path(out, r.start), fut.result())
+            cols, track = fut.result()
+            write_track(out / RESULTS / f"track-{r.start:06d}.npz", track)
+            write_table(batch_path(out, r.start), cols)
             if bar:
                 bar.add(len(r))
     finally:
@@ -224,7 +266,7 @@ def campaign(spec_source: str, out: str | Path | None = None, scheduler: str | N
     s["run"] = {"flown_batches": info.flown_batches, "already_done_batches": info.skipped_batches,
                 "wall_s": round(info.wall_s, 2), "workers": info.workers, "scheduler": info.scheduler}
     if plots:
-        s["plots"] = [str(p) for p in plot_campaign(spec, cols, s, out / "plots")]
+        s["plots"] = [str(p) for p in plot_campaign(spec, cols, s, out / "plots", out)]
     (out / "summary.json").write_text(json.dumps(_jsonable(s), indent=1, allow_nan=False))
     (out / "summary.txt").write_text(format_summary(s) + "\n")
     return s

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -77,9 +78,8 @@ def summarize(spec: CampaignSpec, cols: dict) -> dict:
         if len(v):
             pct[m] = {f"p{p}": float(np.percentile(v, p)) for p in PERCENTILES} | {"max": float(v.max())}
     s["percentiles"] = pct
-    # worst: diverged first (earliest first), then by the largest position error
-    key = np.where(stable, 0.0, 1e6 - np.nan_to_num(cols["diverged_at_s"], nan=0.0)) + np.nan_to_num(
-        cols["pos_err_max_m"], nan=1e5, posinf=1e5)
+    # worst: the diverged first, each group by the largest position error
+    key = np.where(stable, 0.0, 1e6) + np.nan_to_num(cols["pos_err_max_m"], nan=1e5, posinf=1e5)
     worst = np.argsort(-key, kind="stable")[:WORST]
     s["worst"] = [{"index": int(cols["index"][i]), "stable": bool(stable[i]), "passed": bool(passed[i]),
                    **{m: float(cols[m][i]) for m in ("pos_err_max_m", "xi_max", "saturated_fraction", "diverged_at_s")},
@@ -121,14 +121,12 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_campaign(spec: CampaignSpec, cols: dict, summary: dict, outdir: Path) -> list[Path]:
+def plot_campaign(spec: CampaignSpec, cols: dict, summary: dict, outdir: Path, folder: Path | None = None) -> list[Path]:
     """Histograms of the metrics, each metric against each dispersed parameter, the worst trajectories."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from fcstack.campaign.engine import fly_draws
 
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -170,9 +168,21 @@ def plot_campaign(spec: CampaignSpec, cols: dict, summary: dict, outdir: Path) -
         plt.close(fig)
     worst = [w["index"] for w in summary.get("worst", [])]
     if worst:
-        _, tr = fly_draws(spec, worst, record=True, record_every=25)
+        from fcstack.campaign.runner import read_tracks
+
+        tr = read_tracks(folder, worst) if folder is not None else None
+        if tr is None:  # tracks not stored (an older folder): fly them again
+            from fcstack.campaign.engine import fly_draws
+
+            _, b = fly_draws(spec, worst, record=True, record_every=50)
+            tr = {"t": b.t, "ref_pos": b.ref_pos, "pos": b.pos, "moving": b.moving}
+        tr = SimpleNamespace(**tr)
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 5.5))
-        a1.plot(tr.ref_pos[:, 1], tr.ref_pos[:, 0], "k--", lw=1.5, label="reference")
+        from fcstack.trajectory import make_reference
+
+        reference = make_reference(spec.scenario.trajectory)
+        ref = np.array([reference(t).pos_ned_m for t in np.arange(0.0, spec.duration_s, 0.1)])
+        a1.plot(ref[:, 1], ref[:, 0], "k--", lw=1.5, label="reference")
         for j, idx in enumerate(worst):
             mv = tr.moving[:, j]
             a1.plot(tr.pos[mv, 1, j], tr.pos[mv, 0, j], lw=1, label=f"#{idx}")
