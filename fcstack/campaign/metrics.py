@@ -51,7 +51,8 @@ class Metrics:
         self.final_from_s = duration_s - criteria.final_window_s
         self.moving = np.ones(b, bool)
         z = np.zeros(b)
-        self.pe_max, self.pe_sq, self.ve_sq, self.xi_max, self.pe_final = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
+        self.pe_max, self.pe_sq, self.ve_sq, self.xi_max = z.copy(), z.copy(), z.copy(), z.copy()
+        self.pe_final = np.full(b, np.nan)  # NaN: stopped before the final window
         self.motor_max = z.copy()
         self.steps = np.zeros(b, np.int64)
         self.sat_steps = np.zeros(b, np.int64)
