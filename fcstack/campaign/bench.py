@@ -48,7 +48,7 @@ def _cluster_wall(spec, workers: int, tasks: int, batch: int) -> float:
 
 def bench_campaign(quick: bool) -> dict:
     """At 250 Hz control / 1 kHz physics (the robustness campaign's draws)."""
-    spec = load_campaign("robustness")
+    spec = replace(load_campaign("robustness"), draws=1 << 16)
     sim_s = 1.0 if quick else 4.0
     sizes = (1, 64, 512) if quick else (1, 64, 512, 2048)
     eng = replace(spec, duration_s=sim_s)
