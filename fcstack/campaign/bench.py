@@ -22,28 +22,43 @@ def _engine(spec, b: int, first: int = 0) -> dict:
 
 
 def _scalar(spec) -> dict:
-    from fcstack.campaign.rerun import fly_draw_scalar
+    """``fcstack.sim.run_scenario`` on draw 0 (its dispersed plant and noise), no metrics, no log."""
+    from fcstack.sim import run_scenario
+    from sitl.batch import NormalStream
+    from sitl.world import World
 
+    d = spec.draw(0)
     t0, c0 = time.perf_counter(), time.process_time()
-    fly_draw_scalar(spec, spec.draw(0))
+    run_scenario(spec.vehicle, spec.gains, d.scenario, structure=spec.structure, duration_s=spec.duration_s,
+                 world=World(d.vehicle, d.scenario, nav_rng=NormalStream(d.noise_seed)))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return {"vehicle_s_per_s": round(spec.duration_s / wall, 1),
             "vehicle_s_per_cpu_s": round(spec.duration_s / cpu, 1), "wall_s": round(wall, 3)}
 
 
-def _cluster_wall(spec, workers: int, tasks: int, batch: int) -> float:
-    from dask.distributed import Client, LocalCluster, wait
-
+def _timed_batch(spec, first: int, count: int) -> float:
+    """A campaign task that reports the CPU seconds its worker spent on it."""
     from fcstack.campaign.runner import run_batch
+
+    c0 = time.process_time()
+    run_batch(spec, first, count)
+    return time.process_time() - c0
+
+
+def _cluster_wall(spec, workers: int, tasks: int, batch: int) -> tuple[float, float]:
+    """(wall seconds, worker CPU seconds) for ``tasks`` batches on a fresh local cluster."""
+    from dask.distributed import Client, LocalCluster, wait
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=40) as cluster, Client(cluster) as client:
         # warm every worker (imports, first allocations) before the clock starts
-        wait([client.submit(run_batch, replace(spec, duration_s=0.1), i, 1, pure=False, workers=[w])
+        wait([client.submit(_timed_batch, replace(spec, duration_s=0.1), i, 1, pure=False, workers=[w])
               for i, w in enumerate(client.scheduler_info()["workers"])])
         t0 = time.perf_counter()
-        wait([client.submit(run_batch, spec, i * batch, batch, pure=False) for i in range(tasks)])
-        return time.perf_counter() - t0
+        futs = [client.submit(_timed_batch, spec, i * batch, batch, pure=False) for i in range(tasks)]
+        wait(futs)
+        wall = time.perf_counter() - t0
+        return wall, sum(f.result() for f in futs)
 
 
 def bench_campaign(quick: bool) -> dict:
@@ -65,11 +80,13 @@ def bench_campaign(quick: bool) -> dict:
     out["speedup_vs_scalar_at_best"] = round(best[1] / scalar["vehicle_s_per_s"], 1)
     tasks, batch = 4, 128 if quick else 256
     sc = replace(spec, duration_s=1.0 if quick else 2.0)
-    w1 = _cluster_wall(sc, 1, tasks, batch)
-    w2 = _cluster_wall(sc, 2, tasks, batch)
+    (w1, c1), (w2, c2) = _cluster_wall(sc, 1, tasks, batch), _cluster_wall(sc, 2, tasks, batch)
     out["scaling"] = {"tasks": tasks, "batch_size": batch, "sim_s_per_vehicle": sc.duration_s,
                       "wall_s_1_worker": round(w1, 3), "wall_s_2_workers": round(w2, 3),
-                      "speedup_2_vs_1_workers": round(w1 / w2, 2), "cpus": os.cpu_count()}
-    out["note"] = ("wall-clock figures on a machine that may be shared; vehicle_s_per_cpu_s counts this "
-                   "process's CPU time only")
+                      "speedup_2_vs_1_workers": round(w1 / w2, 2),
+                      # CPU the workers got per wall second: 1 and 2 on an idle machine
+                      "cores_used_1_worker": round(c1 / w1, 2), "cores_used_2_workers": round(c2 / w2, 2),
+                      "cpus": os.cpu_count(), "load_average_1min": round(os.getloadavg()[0], 2)}
+    out["note"] = ("wall-clock figures on a machine that may be shared (see load_average_1min and "
+                   "cores_used); vehicle_s_per_cpu_s counts this process's CPU time only")
     return out
