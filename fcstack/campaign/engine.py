@@ -59,9 +59,6 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
     s0 = scenarios[0]
     if s0.mode != "position":
         raise ValueError("campaigns fly position-mode scenarios")
-    if gains.analytic_reference_derivatives:
-        raise ValueError("the batch controller estimates the reference derivatives (analytic_reference_derivatives "
-                         "= false)")
     b = len(plant_vehicles)
     structure = structure or s0.structure or gains.structure
     ctrl = BatchTlc([ctrl_vehicle] * b, gains, s0.control_hz, structure)

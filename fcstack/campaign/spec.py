@@ -338,10 +338,6 @@ def load_campaign(name_or_path: str | None = None, *, text: str | None = None, l
         scenario = replace(scenario, trajectory=parse_trajectory(traj))
     if scenario.mode != "position":
         raise top.err("scenario", "campaigns fly position-mode scenarios (not attitude mode)")
-    if gains.analytic_reference_derivatives:
-        where = gains_path or (_resolve(gn, base) if gn else "<built-in gains.toml>")
-        raise ConfigError(f"{where}: options.analytic_reference_derivatives: campaigns fly the "
-                          "pseudo-differentiated cascade (set it to false)")
     structure = top.string("structure", scenario.structure or gains.structure, ("improved", "traditional"))
     duration = top.number("duration_s", scenario.duration_s, positive=True)
     draws = top.integer("draws", positive=True)

@@ -1,4 +1,5 @@
-"""The TLC cascade of ``tlc.TlcController`` for B vehicles at once (position mode, quaternion law), in numpy.
+"""The TLC cascade of ``tlc.TlcController`` for B vehicles at once (position mode, quaternion law), in numpy,
+with or without the reference's analytic derivatives (``feedforward``).
 
 Vectors are component-major: a 3-vector of every vehicle has shape (3, B); the reference, common to all,
 is a plain tuple. Each sub-loop mirrors its scalar class operation for operation and in the same order,
@@ -17,6 +18,7 @@ import numpy as np
 
 from fcstack.control.attitude import inner_moments, outer_feedback
 from fcstack.control.diff import _foh_coefficients
+from fcstack.control.feedforward import heading_rate
 from fcstack.params import Gains, Vehicle
 
 _SX = (-1.0, -1.0, 1.0, 1.0)
@@ -71,11 +73,7 @@ class BatchAllocation:
             self.yaw = np.where(fall, self.yaw, yaw_cmd)
         elif math.hypot(v_heading[0], v_heading[1]) > self.min_speed:
             self.yaw = np.where(fall, self.yaw, math.atan2(v_heading[1], v_heading[0]))
-        y0 = float(self.yaw[0])
-        if (self.yaw == y0).all():
-            ca, sa = math.cos(y0), math.sin(y0)
-        else:
-            ca, sa = np.cos(self.yaw), np.sin(self.yaw)
+        sa, ca = _sin_cos(self.yaw)
         bx, by = -sa, ca
         r1 = (by * r3[2], -bx * r3[2], bx * r3[1] - by * r3[0])
         n = np.sqrt(r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2])
@@ -188,6 +186,54 @@ def _desaturate(rp, yaw, mz, wt, w_max):
     return t + u, np.array([cut_rp, cut_yaw, low | (~low & high)])
 
 
+def body_rates_from_thrust(r0, r0_dot, yaw, yaw_rate_rad_s: float):
+    """``feedforward.body_rates_from_thrust`` per lane: (p, q, r), zeros where the attitude is undefined."""
+    n0 = np.sqrt(r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2])
+    r3 = (-r0[0] / n0, -r0[1] / n0, -r0[2] / n0)
+    k = r3[0] * r0_dot[0] + r3[1] * r0_dot[1] + r3[2] * r0_dot[2]
+    r3d = ((k * r3[0] - r0_dot[0]) / n0, (k * r3[1] - r0_dot[1]) / n0, (k * r3[2] - r0_dot[2]) / n0)
+    s, c = _sin_cos(yaw)
+    bx, by = -s, c
+    bdx, bdy = -c * yaw_rate_rad_s, -s * yaw_rate_rad_s
+    cv = (by * r3[2], -bx * r3[2], bx * r3[1] - by * r3[0])
+    nc = np.sqrt(cv[0] * cv[0] + cv[1] * cv[1] + cv[2] * cv[2])
+    cd = (
+        bdy * r3[2] + by * r3d[2],
+        -bdx * r3[2] - bx * r3d[2],
+        bdx * r3[1] + bx * r3d[1] - bdy * r3[0] - by * r3d[0],
+    )
+    r1 = (cv[0] / nc, cv[1] / nc, cv[2] / nc)
+    r2 = (r3[1] * r1[2] - r3[2] * r1[1], r3[2] * r1[0] - r3[0] * r1[2], r3[0] * r1[1] - r3[1] * r1[0])
+    p = -(r2[0] * r3d[0] + r2[1] * r3d[1] + r2[2] * r3d[2])
+    q = r1[0] * r3d[0] + r1[1] * r3d[1] + r1[2] * r3d[2]
+    r = (r2[0] * cd[0] + r2[1] * cd[1] + r2[2] * cd[2]) / nc
+    undefined = (n0 < 1e-9) | (nc < 1e-9)
+    return tuple(np.where(undefined, 0.0, x) for x in (p, q, r))
+
+
+def _sin_cos(yaw: np.ndarray):
+    """(sin, cos) of per-lane headings: with ``math`` on the shared value, as the scalar code computes it."""
+    y0 = float(yaw[0])
+    if (yaw == y0).all():
+        return math.sin(y0), math.cos(y0)
+    return np.sin(yaw), np.cos(yaw)
+
+
+class BatchRateFeedforward:
+    """``feedforward.RateFeedforward`` per lane (the controller vehicle's m, m g, C_Dv as arrays)."""
+
+    def __init__(self, m, mg, cdv, diff_wn: float, diff_zeta: float, dt_s: float):
+        self.m, self.mg, self.cdv = m, mg, cdv
+        self.diff = BatchDiff(diff_wn, diff_zeta, dt_s)
+
+    def step(self, f, a_ref, j_ref, v, v_dot, yaw, yaw_rate_rad_s: float):
+        m, c = self.m, self.cdv
+        dcorr = self.diff.step(np.array([f[i] - m * a_ref[i] for i in range(3)]))
+        r0 = (f[0] + c * v[0] * abs(v[0]), f[1] + c * v[1] * abs(v[1]), f[2] - self.mg + c * v[2] * abs(v[2]))
+        r0d = tuple(m * j_ref[i] + dcorr[i] + 2.0 * c * abs(v[i]) * v_dot[i] for i in range(3))
+        return body_rates_from_thrust(r0, r0d, yaw, yaw_rate_rad_s)
+
+
 class BatchTlc:
     """``TlcController`` for B lanes, position mode, quaternion attitude law. ``step(nav, ref, t)`` takes
     the navigation sample as four arrays (pos (3, B), vel (3, B), q (4, B), omega (3, B))."""
@@ -218,6 +264,7 @@ class BatchTlc:
         self.pi_diff = BatchDiff(g.diff_velocity_wn, z, dt)
         self.alloc_com = BatchAllocation(mg, cdv, g.heading_min_speed_m_s, b)
         self.alloc_nom = BatchAllocation(mg, cdv, g.heading_min_speed_m_s, b)
+        self.rate_ff = BatchRateFeedforward(m, mg, cdv, g.diff_quaternion_wn, z, dt)
         # attitude outer
         ao = g.attitude_outer
         self.ao_a1, self.ao_a2 = ao.alpha1, ao.alpha2
@@ -258,7 +305,12 @@ class BatchTlc:
         v_com = v_nom - self.po_kp * e - self.po_ki * self.po_integ
         # position inner (PositionInner.step)
         v_in = v_com if self.improved else v_nom
-        dv = self.pi_diff.step(v_in)
+        ff = g.analytic_reference_derivatives
+        a_ref = ref.acc_ned_m_s2 if ff else None
+        if a_ref is None:
+            dv = self.pi_diff.step(v_in)
+        else:
+            dv = _c(a_ref) + self.pi_diff.step(v_in - _c(ref.vel_ned_m_s))
         e = v_sen - v_com
         self.pi_integ = np.where(integrate, self.pi_integ + e * dt, self.pi_integ)
         f_nom = self.m * dv
@@ -269,8 +321,15 @@ class BatchTlc:
             q_nom = q_com
         else:
             q_nom, _ = self.alloc_nom.step(f_nom, v_nom, v_head, ref.yaw_rad)
+        omega_ff = None
+        if a_ref is not None and ref.jerk_ned_m_s3 is not None:
+            yaw_rate = ref.yaw_rate_rad_s if ref.yaw_rad is not None else heading_rate(
+                tuple(v_head), a_ref, g.heading_min_speed_m_s)
+            if yaw_rate is not None:
+                alloc, f = (self.alloc_com, f_com) if self.improved else (self.alloc_nom, f_nom)
+                omega_ff = self.rate_ff.step(f, a_ref, ref.jerk_ned_m_s3, v_in, dv, alloc.yaw, yaw_rate)
         self.q_com = q_com
-        omega_com, omega_nom = self._attitude_outer(q_sen, q_com, q_nom, integrate)
+        omega_com, omega_nom = self._attitude_outer(q_sen, q_com, q_nom, integrate, omega_ff)
         omega_in = omega_com if self.improved else omega_nom
         m_com = self._attitude_inner(w_sen, omega_com, omega_in, integrate)
         out, cut = allocate(m_com, thrust, w_sen, self.last_rad_s, self.motor)
@@ -280,17 +339,20 @@ class BatchTlc:
         self.last_rad_s = out
         return out
 
-    def _attitude_outer(self, q_sen, q_com, q_nom, integrate):
-        """AttitudeOuter.step: (omega_com, omega_nom)."""
+    def _attitude_outer(self, q_sen, q_com, q_nom, integrate, omega_ff=None):
+        """AttitudeOuter.step: (omega_com, omega_nom); ``omega_ff``: analytic nominal rates."""
         a, b, c, d = q_nom
         flip = a * q_com[0] + b * q_com[1] + c * q_com[2] + d * q_com[3] < 0.0
         q_com = np.where(flip, -q_com, q_com)
         flip = q_sen[0] * q_com[0] + q_sen[1] * q_com[1] + q_sen[2] * q_com[2] + q_sen[3] * q_com[3] < 0.0
         q_sen = np.where(flip, -q_sen, q_sen)
-        da, db, dc, dd = self.ao_diff.step(q_nom)
-        p = 2.0 * (-b * da + a * db + d * dc - c * dd)
-        q = 2.0 * (-c * da - d * db + a * dc + b * dd)
-        r = 2.0 * (-d * da + c * db - b * dc + a * dd)
+        if omega_ff is None:
+            da, db, dc, dd = self.ao_diff.step(q_nom)
+            p = 2.0 * (-b * da + a * db + d * dc - c * dd)
+            q = 2.0 * (-c * da - d * db + a * dc + b * dd)
+            r = 2.0 * (-d * da + c * db - b * dc + a * dd)
+        else:
+            p, q, r = omega_ff
         err = q_sen - q_com
         self.ao_integ = np.where(integrate, self.ao_integ + err * self.dt, self.ao_integ)
         cx, cy, cz = outer_feedback(q_nom, (p, q, r), err, self.ao_integ, self.ao_a1, self.ao_a2, self.body_axes)

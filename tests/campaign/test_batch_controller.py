@@ -13,9 +13,10 @@ from fcstack.trajectory import make_reference
 from fcstack.types import NavSample
 
 
-@pytest.mark.parametrize("structure", ["improved", "traditional"])
-def test_batch_controller_matches_scalar_on_perturbed_samples(structure):
-    v, g, sc = load_vehicle(), load_gains(), load_scenario("case-b")
+@pytest.mark.parametrize("structure,gains", [("improved", "paper"), ("traditional", "paper"),
+                                             ("improved", "tracking"), ("traditional", "tracking")])
+def test_batch_controller_matches_scalar_on_perturbed_samples(structure, gains):
+    v, g, sc = load_vehicle(), load_gains(gains), load_scenario("case-b")
     ref = make_reference(sc.trajectory)
     b, rng = 6, np.random.default_rng(5)
     batch = BatchTlc([v] * b, g, sc.control_hz, structure)
