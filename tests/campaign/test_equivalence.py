@@ -46,3 +46,19 @@ def test_the_batch_covers_different_draws(batch):
     spec, cols, _ = batch
     for name in spec.parameter_names:
         assert len(set(cols[name].tolist())) > 1 or name == "delay.rate", name
+
+
+def test_the_tracking_gain_set_with_its_feedforward_matches_too():
+    from dataclasses import replace
+
+    from fcstack.params import load_gains
+
+    spec = replace(small_spec(duration=8.0, draws=8), gains=load_gains("tracking"))
+    assert spec.gains.analytic_reference_derivatives
+    picks = [1, 6]
+    _, trace = fly_draws(spec, picks, record=True, record_every=1)
+    for lane, i in enumerate(picks):
+        result, metrics = fly_draw_scalar(spec, spec.draw(i))
+        flown = int(trace.moving[:, lane].sum())
+        assert flown == len(result.trace.pos) or not metrics["stable"]
+        assert np.abs(np.array(result.trace.pos[:flown]) - trace.pos[:flown, :, lane]).max() <= 1e-9
