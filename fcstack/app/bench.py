@@ -19,6 +19,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.app.fly import fly
+from fcstack.campaign.bench import bench_campaign
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.stats import percentile
@@ -206,6 +207,7 @@ def run_bench(quick: bool = False) -> dict:
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
+    out["campaign"] = bench_campaign(quick)
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
@@ -213,4 +215,7 @@ def run_bench(quick: bool = False) -> dict:
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
     }
+    c = out["campaign"]
+    out["targets"]["campaign_vehicle_s_per_s_per_core>=1000"] = max(c["vehicle_s_per_s_per_core"].values()) >= 1000
+    out["targets"]["campaign_2_workers>=1.7x"] = c["scaling"]["speedup_2_vs_1_workers"] >= 1.7
     return out

@@ -18,6 +18,18 @@ SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "
 GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
 
+# Physical bounds of every vehicle, delay and noise parameter, by field name (also what a campaign may
+# disperse them to).
+VEHICLE_BOUNDS = {"mass_kg": (1e-3, 1e4), "gravity_m_s2": (0.1, 100.0), "jxx": (1e-7, 1e4), "jyy": (1e-7, 1e4),
+                  "jzz": (1e-7, 1e4), "jxz": (-1e4, 1e4), "kt": (1e-10, 1.0), "kd": (1e-12, 1.0),
+                  "diagonal_m": (1e-3, 100.0), "rotor_inertia_kg_m2": (0.0, 1.0), "omega_max_rad_s": (1.0, 1e5),
+                  "motor_zeta": (1e-3, 100.0), "motor_wn_rad_s": (0.1, 1e5), "cdv": (0.0, 1e3)}
+DELAY_BOUNDS_S = (0.0, 60.0)
+NOISE_BOUNDS = {"horizontal_m": (0.0, 1e4), "vertical_m": (0.0, 1e4), "velocity_m_s": (0.0, 1e3),
+                "roll_pitch_rad": (0.0, 10.0), "yaw_rad": (0.0, 10.0), "rate_rad_s": (0.0, 100.0),
+                "position_tau_s": (0.0, 1e6), "velocity_tau_s": (0.0, 1e6), "attitude_tau_s": (0.0, 1e6),
+                "rate_tau_s": (0.0, 1e6)}
+
 
 def load_vehicle(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Vehicle:
     """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
@@ -27,20 +39,20 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     nav, nav_d = top.table("navigation_limits", optional=True), NavLimits()
     v = Vehicle(
         name=top.string("name", "vehicle"),
-        mass_kg=top.number("mass_kg", positive=True, within=(1e-3, 1e4)),
-        gravity_m_s2=top.number("gravity_m_s2", positive=True, within=(0.1, 100.0)),
-        jxx=inertia.number("jxx", positive=True, within=(1e-7, 1e4)),
-        jyy=inertia.number("jyy", positive=True, within=(1e-7, 1e4)),
-        jzz=inertia.number("jzz", positive=True, within=(1e-7, 1e4)),
-        jxz=inertia.number("jxz", 0.0, within=(-1e4, 1e4)),
-        kt=rotor.number("kt_n_s2", positive=True, within=(1e-10, 1.0)),
-        kd=rotor.number("kd_n_m_s2", positive=True, within=(1e-12, 1.0)),
-        diagonal_m=rotor.number("diagonal_m", positive=True, within=(1e-3, 100.0)),
-        rotor_inertia_kg_m2=rotor.number("inertia_kg_m2", nonneg=True, within=(0.0, 1.0)),
-        omega_max_rad_s=rotor.number("omega_max_rad_s", positive=True, within=(1.0, 1e5)),
-        motor_zeta=rotor.number("motor_zeta", positive=True, within=(1e-3, 100.0)),
-        motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True, within=(0.1, 1e5)),
-        cdv=drag.number("cdv_n_s2_m2", nonneg=True, within=(0.0, 1e3)),
+        mass_kg=top.number("mass_kg", positive=True, within=VEHICLE_BOUNDS["mass_kg"]),
+        gravity_m_s2=top.number("gravity_m_s2", positive=True, within=VEHICLE_BOUNDS["gravity_m_s2"]),
+        jxx=inertia.number("jxx", positive=True, within=VEHICLE_BOUNDS["jxx"]),
+        jyy=inertia.number("jyy", positive=True, within=VEHICLE_BOUNDS["jyy"]),
+        jzz=inertia.number("jzz", positive=True, within=VEHICLE_BOUNDS["jzz"]),
+        jxz=inertia.number("jxz", 0.0, within=VEHICLE_BOUNDS["jxz"]),
+        kt=rotor.number("kt_n_s2", positive=True, within=VEHICLE_BOUNDS["kt"]),
+        kd=rotor.number("kd_n_m_s2", positive=True, within=VEHICLE_BOUNDS["kd"]),
+        diagonal_m=rotor.number("diagonal_m", positive=True, within=VEHICLE_BOUNDS["diagonal_m"]),
+        rotor_inertia_kg_m2=rotor.number("inertia_kg_m2", nonneg=True, within=VEHICLE_BOUNDS["rotor_inertia_kg_m2"]),
+        omega_max_rad_s=rotor.number("omega_max_rad_s", positive=True, within=VEHICLE_BOUNDS["omega_max_rad_s"]),
+        motor_zeta=rotor.number("motor_zeta", positive=True, within=VEHICLE_BOUNDS["motor_zeta"]),
+        motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True, within=VEHICLE_BOUNDS["motor_wn_rad_s"]),
+        cdv=drag.number("cdv_n_s2_m2", nonneg=True, within=VEHICLE_BOUNDS["cdv"]),
         nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True, within=(1.0, 1e7)),
                              velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True, within=(0.1, 1e4)),
                              rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True, within=(0.1, 1e4))),
@@ -168,16 +180,16 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     noise = Noise(
         enabled=noise_t.boolean("enabled", False),
         seed=noise_t.integer("seed", 0, within=(0, 2**63 - 1)),
-        horizontal_m=noise_t.number("horizontal_m", d.horizontal_m, nonneg=True, within=(0.0, 1e4)),
-        vertical_m=noise_t.number("vertical_m", d.vertical_m, nonneg=True, within=(0.0, 1e4)),
-        velocity_m_s=noise_t.number("velocity_m_s", d.velocity_m_s, nonneg=True, within=(0.0, 1e3)),
-        roll_pitch_rad=noise_t.number("roll_pitch_rad", d.roll_pitch_rad, nonneg=True, within=(0.0, 10.0)),
-        yaw_rad=noise_t.number("yaw_rad", d.yaw_rad, nonneg=True, within=(0.0, 10.0)),
-        rate_rad_s=noise_t.number("rate_rad_s", d.rate_rad_s, nonneg=True, within=(0.0, 100.0)),
-        position_tau_s=noise_t.number("position_tau_s", d.position_tau_s, nonneg=True, within=(0.0, 1e6)),
-        velocity_tau_s=noise_t.number("velocity_tau_s", d.velocity_tau_s, nonneg=True, within=(0.0, 1e6)),
-        attitude_tau_s=noise_t.number("attitude_tau_s", d.attitude_tau_s, nonneg=True, within=(0.0, 1e6)),
-        rate_tau_s=noise_t.number("rate_tau_s", d.rate_tau_s, nonneg=True, within=(0.0, 1e6)),
+        horizontal_m=noise_t.number("horizontal_m", d.horizontal_m, nonneg=True, within=NOISE_BOUNDS["horizontal_m"]),
+        vertical_m=noise_t.number("vertical_m", d.vertical_m, nonneg=True, within=NOISE_BOUNDS["vertical_m"]),
+        velocity_m_s=noise_t.number("velocity_m_s", d.velocity_m_s, nonneg=True, within=NOISE_BOUNDS["velocity_m_s"]),
+        roll_pitch_rad=noise_t.number("roll_pitch_rad", d.roll_pitch_rad, nonneg=True, within=NOISE_BOUNDS["roll_pitch_rad"]),
+        yaw_rad=noise_t.number("yaw_rad", d.yaw_rad, nonneg=True, within=NOISE_BOUNDS["yaw_rad"]),
+        rate_rad_s=noise_t.number("rate_rad_s", d.rate_rad_s, nonneg=True, within=NOISE_BOUNDS["rate_rad_s"]),
+        position_tau_s=noise_t.number("position_tau_s", d.position_tau_s, nonneg=True, within=NOISE_BOUNDS["position_tau_s"]),
+        velocity_tau_s=noise_t.number("velocity_tau_s", d.velocity_tau_s, nonneg=True, within=NOISE_BOUNDS["velocity_tau_s"]),
+        attitude_tau_s=noise_t.number("attitude_tau_s", d.attitude_tau_s, nonneg=True, within=NOISE_BOUNDS["attitude_tau_s"]),
+        rate_tau_s=noise_t.number("rate_tau_s", d.rate_tau_s, nonneg=True, within=NOISE_BOUNDS["rate_tau_s"]),
     )
     pulses_raw = top.get("pulse", [])
     if not isinstance(pulses_raw, list):
@@ -208,10 +220,10 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         init_euler_rad=init.vec3("euler_rad", (0.0, 0.0, 0.0), within=(-10.0, 10.0)),
         init_omega_body_rad_s=init.vec3("omega_body_rad_s", (0.0, 0.0, 0.0), within=(-35.0, 35.0)),
         init_motors=init.string("motors", "hover", ("hover", "thrust", "zero")),
-        delay_position_s=delays.number("position", 0.0, nonneg=True, within=(0.0, 60.0)),
-        delay_velocity_s=delays.number("velocity", 0.0, nonneg=True, within=(0.0, 60.0)),
-        delay_attitude_s=delays.number("attitude", 0.0, nonneg=True, within=(0.0, 60.0)),
-        delay_rate_s=delays.number("rate", 0.0, nonneg=True, within=(0.0, 60.0)),
+        delay_position_s=delays.number("position", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
+        delay_velocity_s=delays.number("velocity", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
+        delay_attitude_s=delays.number("attitude", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
+        delay_rate_s=delays.number("rate", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
         pulses=tuple(pulses),
         noise=noise,
         structure=top.get("structure", None),
