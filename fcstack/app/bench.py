@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.app.bench_load import bench_lockstep_with_hog, bench_memory
 from fcstack.app.fly import fly
+from fcstack.campaign.bench import bench_campaign
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.stats import percentile
@@ -211,6 +212,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
     if soak_s > 0:
         out["memory_soak"] = bench_memory(soak_s)
+    out["campaign"] = bench_campaign(quick)
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
@@ -220,4 +222,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
         "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
         "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
     }
+    c = out["campaign"]
+    out["targets"]["campaign_vehicle_s_per_s_per_core>=1000"] = max(c["vehicle_s_per_s_per_core"].values()) >= 1000
+    out["targets"]["campaign_2_workers>=1.7x"] = c["scaling"]["speedup_2_vs_1_workers"] >= 1.7
     return out

@@ -13,6 +13,7 @@ from fcstack.app.fly import FlyOptions, run_fly
 from fcstack.app.gains import gains_check, report_dict
 from fcstack.app.logs import info, plot_log, replay_log
 from fcstack.app.sitl import SitlOptions, run_sitl
+from fcstack.cli.campaign import cmd_campaign
 from fcstack.cli.output import format_case, format_summary, print_json
 from fcstack.control.analysis import format_report
 from fcstack.logs import format_info
@@ -142,4 +143,4 @@ def cmd_config(args) -> int:
 
 HANDLERS = {"case": cmd_case, "sitl": cmd_sitl, "fly": cmd_fly, "demo": cmd_demo, "board": cmd_board,
             "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench, "gains": cmd_gains,
-            "config": cmd_config}
+            "config": cmd_config, "campaign": cmd_campaign}

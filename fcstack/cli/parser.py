@@ -10,6 +10,20 @@ from fcstack.app.realtime import DEFAULT_PRIORITY
 from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
 
+CAMPAIGN_HELP = """\
+fly a Monte Carlo campaign of dispersed flights, or one draw of it again
+
+  fcstack campaign SPEC [--scheduler ADDR] [--workers N] [--out DIR] [--resume] [--json]
+  fcstack campaign rerun OUT INDEX --log FILE [--json]
+
+SPEC is a campaign file or a built-in campaign (robustness, case-b-spread). Draws are flown in batches,
+vectorized, on Dask: by default a local cluster with one worker process per core; --scheduler connects to
+a running one (`dask scheduler` and `dask worker tcp://HOST:8786 --nthreads 1` on each machine, with
+fcstack installed). Each finished batch is written to OUT/results/ at once, so a stopped campaign
+keeps what it finished and --resume completes it. At the end: OUT/results.parquet (one row per draw),
+OUT/summary.txt and summary.json, OUT/plots/. `rerun` flies draw INDEX of the campaign in OUT through
+the scalar simulation and writes an MCAP flight log that `fcstack replay` reproduces exactly."""
+
 
 def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
@@ -167,6 +181,18 @@ def build_parser() -> argparse.ArgumentParser:
                        "measured) as PNG, and a one-page summary.png.")
     p.add_argument("file", help="MCAP flight log")
     p.add_argument("-o", "--out", metavar="DIR", required=True, help="folder for the PNG files")
+
+    p = sub.add_parser("campaign", help="Monte Carlo campaign of dispersed flights (vectorized, on Dask)",
+                       description=CAMPAIGN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       usage="fcstack campaign SPEC [options] | fcstack campaign rerun OUT INDEX --log FILE")
+    p.add_argument("spec", metavar="SPEC", help="campaign file or built-in name, or the word rerun")
+    p.add_argument("rest", nargs="*", metavar="OUT INDEX", help="for rerun: the campaign folder and the draw")
+    p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler to use (default: a local cluster)")
+    p.add_argument("--workers", type=int, metavar="N", help="local cluster worker processes (default: one per core)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: ./flights/campaign-<name>-<time>)")
+    p.add_argument("--resume", action="store_true", help="complete the campaign already in --out")
+    p.add_argument("--log", metavar="FILE", help="rerun: the MCAP flight log to write")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
     p = sub.add_parser("bench", help="measure controller, codec, loop latency and lockstep speed",
                        description="Benchmarks: controller step, MAVLink encode/decode, UDP loopback latency, "
