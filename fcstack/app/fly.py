@@ -22,7 +22,7 @@ from fcstack.runtime.companion import Companion, FlightState
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.runtime.record import Recorder
 from fcstack.trajectory import make_reference
-from fcstack.transport import LinkClosed, LinkError, Transport
+from fcstack.transport import LinkClosed, LinkError, Transport, UdpTransport
 from firmware_bridge.contract import BudgetError
 from firmware_bridge.serial_budget import serial_link_budget
 
@@ -143,6 +143,8 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             writer.close()
     out = comp.summary()
     out["interrupted"] = interrupted
+    if isinstance(link, UdpTransport):  # datagrams from any address but the board's, dropped unread
+        out["link"]["dropped_foreign"] = link.dropped_foreign
     out.update(timing_summary(stats, None if comp.lockstep else controller.dt))
     if writer is not None:
         out["log"] = str(writer.path)

@@ -19,6 +19,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+# A child's start (imports, sockets) takes well under a second on an idle machine and many on a busy one:
+# waits for it are generous, since they bound a failure, not the behaviour under test.
+STARTUP_S = 60.0
 # PYTHONFAULTHANDLER: a child that hangs is sent SIGABRT, so its stderr shows where it was.
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1"}
 
@@ -95,9 +98,10 @@ class Proc:
         return t
 
     def finish(self, timeout_s: float) -> tuple[int, dict]:
-        """Wait for the exit (bounded), return (exit status, parsed ``--json`` summary or {})."""
+        """Wait for the exit (bounded: ``timeout_s`` plus the start-up allowance of a busy machine), return
+        (exit status, parsed ``--json`` summary or {})."""
         try:
-            self.rc = self.popen.wait(timeout=timeout_s)
+            self.rc = self.popen.wait(timeout=timeout_s + STARTUP_S)
         except subprocess.TimeoutExpired:
             if self.stopped:
                 self.signal(signal.SIGCONT)
@@ -148,7 +152,7 @@ class Procs:
         ready.unlink(missing_ok=True)
         p = self.start("sitl", "--listen", f"udpin:127.0.0.1:{port}", "--ready-file", str(ready),
                        "--no-log", "--json", *REALTIME_ARGS, *args)
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + STARTUP_S
         while not (ready.exists() and ready.read_text().strip()):
             if p.popen.poll() is not None or time.monotonic() > deadline:
                 raise AssertionError(f"fcstack sitl did not start; stderr:\n{p.stderr}")

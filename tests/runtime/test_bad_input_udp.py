@@ -16,7 +16,7 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
-from runtime_procs import Procs, seconds_in, udp_ports_of
+from runtime_procs import STARTUP_S, Procs, seconds_in, udp_ports_of
 from runtime_rig import Rig
 
 from fcstack.config import load_scenario, load_vehicle
@@ -184,13 +184,13 @@ def spray_datagrams(n: int) -> list[bytes]:
     return out
 
 
-def test_real_time_flight_survives_10000_datagrams_in_one_second_on_the_companion_port(tmp_path):
+def test_real_time_flight_survives_10000_foreign_datagrams_in_one_second_on_the_companion_port(tmp_path):
     n = 10_000
     spray = spray_datagrams(n)
     with Procs() as ps:
         sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "30")
         fly = ps.fly(port, "--duration", "2.5")
-        fly.wait_line("arming", 10)
+        fly.wait_line("arming", STARTUP_S)
         ports = udp_ports_of(fly.pid)
         assert len(ports) == 1
         time.sleep(0.3)
@@ -212,12 +212,11 @@ def test_real_time_flight_survives_10000_datagrams_in_one_second_on_the_companio
     assert s["samples"] == s["commands_sent"] == ss["commands_applied"] == round(2.5 * 250) + 1
     assert ss["commands_rejected"] == {} and ss["truth"]["pos_err_max_m"] < 1e-5
     link_c, nav = s["link"], s["nav_rejected"]
-    per_kind = n // 8
-    # A datagram lost by the kernel would show here as missing counts; loopback should lose none.
-    assert link_c["wrong_source"] == 3 * per_kind
-    assert nav["non_finite"] == 2 * per_kind and nav["bad_quaternion_norm"] == per_kind
-    assert nav["backwards"] == 2 * per_kind
-    assert link_c["crc_errors"] >= per_kind and link_c["parse_errors"] > 0
+    # The companion hears only the SITL's address: every sprayed datagram is dropped unread (a datagram
+    # lost by the kernel would show here as a missing count; loopback should lose none).
+    assert link_c["dropped_foreign"] == n
+    assert link_c["wrong_source"] == link_c["crc_errors"] == link_c["parse_errors"] == 0
+    assert nav["non_finite"] == nav["bad_quaternion_norm"] == nav["backwards"] == 0
     print(f"10,000 datagrams in {spray_s:.3f} s: period jitter p50/p99/max "
           f"{s['period_jitter_us']['p50']:.0f}/{s['period_jitter_us']['p99']:.0f}/{s['period_jitter_us']['max']:.0f} us, "
           f"latency p50/p99 {s['latency_us']['p50']:.0f}/{s['latency_us']['p99']:.0f} us")
@@ -232,7 +231,7 @@ def test_sitl_obeys_no_other_address_than_the_companion(tmp_path):
     with Procs() as ps:
         sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "30")
         fly = ps.fly(port, "--duration", "2")
-        fly.wait_line("arming", 10)
+        fly.wait_line("arming", STARTUP_S)
         time.sleep(0.3)
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             t0 = time.monotonic()

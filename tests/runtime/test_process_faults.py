@@ -11,7 +11,7 @@ import signal
 import time
 
 import pytest
-from runtime_procs import Procs, events, free_udp_port, seconds_in
+from runtime_procs import STARTUP_S, Procs, events, free_udp_port, seconds_in
 
 pytestmark = pytest.mark.process
 
@@ -24,7 +24,7 @@ def flying_pair(ps: Procs, tmp_path, lockstep: bool):
     mode = ["--lockstep"] if lockstep else []
     sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "60", *mode)
     fly = ps.fly(port, "--duration", "60")
-    fly.wait_line("arming", 10)
+    fly.wait_line("arming", STARTUP_S)
     time.sleep(0.5)
     return sitl, fly
 
@@ -97,7 +97,7 @@ def test_fly_started_before_sitl_waits_with_a_status_line_then_flies(tmp_path):
     port = free_udp_port()
     with Procs() as ps:
         fly = ps.fly(port, "--duration", "1")
-        t_wait, line = fly.wait_line("waiting for the board's heartbeat", 10)
+        t_wait, line = fly.wait_line("waiting for the board's heartbeat", STARTUP_S)
         assert f"udpout:127.0.0.1:{port}" in line
         sitl, _ = ps.sitl(tmp_path, "--scenario", "hover", "--lockstep", "--duration", "5", port=port)
         rc, s = fly.finish(15)

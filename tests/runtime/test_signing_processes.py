@@ -13,7 +13,7 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
-from runtime_procs import Procs, UdpProxy, events
+from runtime_procs import STARTUP_S, Procs, UdpProxy, events
 
 pytestmark = pytest.mark.process
 
@@ -100,7 +100,7 @@ def test_key_on_the_sitl_only_unsigned_companion_is_never_obeyed(tmp_path, key_f
         sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--lockstep", "--duration", "2",
                              "--signing-key", key_file)
         fly = ps.fly(port, "--duration", "2")
-        fly.wait_line("arming", 10)  # it hears the (signed) board, but its arm requests are dropped
+        fly.wait_line("arming", STARTUP_S)  # it hears the (signed) board, but its arm requests are dropped
         time.sleep(1.5)
         assert sitl.popen.poll() is None and fly.popen.poll() is None  # both still waiting
         fly.signal(signal.SIGTERM)
