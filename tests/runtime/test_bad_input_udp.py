@@ -91,6 +91,9 @@ class JunkyBoardLink:
             self.last_sample_s = time.monotonic()
         self.link.send(self.junk(stamp, data))
 
+    def bind_sender(self) -> None:
+        self.link.bind_sender()
+
     def recv(self, timeout_s):
         data = self.link.recv(timeout_s)
         if data:
@@ -109,6 +112,8 @@ def serve(link, board: BoardCore, deadline_s: float) -> None:
         data = link.recv(max(0.0, min(due, deadline_s) - time.monotonic()))
         if data:
             board.receive(data, time.monotonic())
+            if board.peer_ok:
+                link.bind_sender()  # the companion completed its handshake: serve it alone
             for d in board.outbox:
                 link.send(d)
             board.outbox.clear()

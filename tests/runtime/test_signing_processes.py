@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
-from runtime_procs import STARTUP_S, Procs, UdpProxy, events
+from runtime_procs import Procs, UdpProxy, events
 
 pytestmark = pytest.mark.process
 
@@ -96,22 +95,21 @@ def test_forged_huge_timestamp_and_replays_do_not_lock_out_the_real_sender(tmp_p
 
 
 def test_key_on_the_sitl_only_unsigned_companion_is_never_obeyed(tmp_path, key_file):
+    """An unsigned heartbeat completes no handshake: the signed SITL never binds the companion, so it sends
+    it nothing, and its requests change no state."""
     with Procs() as ps:
         sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--lockstep", "--duration", "2",
                              "--signing-key", key_file)
-        fly = ps.fly(port, "--duration", "2")
-        fly.wait_line("arming", STARTUP_S)  # it hears the (signed) board, but its arm requests are dropped
-        time.sleep(1.5)
-        assert sitl.popen.poll() is None and fly.popen.poll() is None  # both still waiting
-        fly.signal(signal.SIGTERM)
+        fly = ps.fly(port, "--duration", "2", "--wait", "2.5")
         rc, s = fly.finish(10)
         sitl.signal(signal.SIGTERM)
         src, ss = sitl.finish(10)
-    assert src == 1 and ss["reason"] == "interrupted" and not events(ss, "arm")
-    assert ss["commands_applied"] == 0 and ss["sim_time_s"] == 0.0
-    assert ss["link"]["unsigned_rejected"] >= 4  # heartbeats and repeated arm requests
+    assert src == 130 and ss["reason"] == "interrupted" and not events(ss, "arm")  # SIGTERM: 130
+    assert ss["commands_applied"] == 0 and ss["sim_time_s"] == 0.0 and ss["companions"] == 0
+    assert ss["link"]["unsigned_rejected"] >= 2  # its heartbeats
     assert ss["link"]["frames_received"] == 0
-    assert rc == 1 and s["reason"] == "interrupted" and s["samples"] == 0
+    assert rc == 1 and s["reason"] == f"no board heartbeat on udpout:127.0.0.1:{port} within 2.5 s"
+    assert s["samples"] == 0 and s["link"]["frames_received"] == 0
 
 
 def test_key_on_the_companion_only_never_finds_the_board(tmp_path, key_file):
@@ -123,5 +121,6 @@ def test_key_on_the_companion_only_never_finds_the_board(tmp_path, key_file):
         src, ss = sitl.finish(10)
     assert rc == 1 and s["reason"] == f"no board heartbeat on udpout:127.0.0.1:{port} within 2.5 s"
     assert f"fcstack fly: {s['reason']}" in fly.stderr
-    assert s["link"]["unsigned_rejected"] >= 2 and s["link"]["frames_received"] == 0
+    assert s["link"]["frames_received"] == 0  # the unsigned SITL never bound it: it sent it nothing
+    assert ss["link"]["signed_unexpected"] >= 2 and ss["companions"] == 0
     assert ss["commands_applied"] == 0 and not events(ss, "arm")
