@@ -91,7 +91,7 @@ def test_sigterm_closes_the_log_properly(tmp_path):
         for p in (fly, sitl):
             if p.poll() is None:
                 p.kill()
-    assert fly.returncode == 1
+    assert fly.returncode == 130  # interrupted, as the README promises
     summary = json.loads(out)
     assert summary["reason"] == "interrupted"
     info = log_info(log)
