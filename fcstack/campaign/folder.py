@@ -100,30 +100,35 @@ def read_results(out: Path) -> dict[str, np.ndarray]:
     return {k: v[order] for k, v in cols.items()}
 
 
-def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> list[range]:
-    """Create or check the output folder; the batches still to fly."""
-    fp = fingerprint(spec)
+def pending_batches(spec: CampaignSpec, out: Path, resume: bool) -> list[range]:
+    """Check the output folder (nothing is written): the batches still to fly."""
     manifest = out / "manifest.json"
     if manifest.exists():
         if not resume:
             raise CampaignError(f"{out}: holds a campaign already; add --resume to complete it, or pick another --out")
         old = json.loads(manifest.read_text())
-        if old.get("fingerprint") != fp:
+        if old.get("fingerprint") != fingerprint(spec):
             raise CampaignError(f"{out}: holds a different campaign ({old.get('name')!r}, other files or version); "
                                 "pick another --out")
-    else:
-        if out.exists() and any(out.iterdir()):
-            raise CampaignError(f"{out}: exists and is not a campaign folder")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CampaignError(f"{out}: exists and is not a campaign folder")
+    return [r for r in batches(spec) if not batch_path(out, r.start).exists()]
+
+
+def prepare_folder(spec: CampaignSpec, out: Path) -> None:
+    """Create the output folder with the campaign's inputs, unless it holds them already."""
+    manifest = out / "manifest.json"
+    if not manifest.exists():
         (out / "inputs").mkdir(parents=True, exist_ok=True)
         (out / "campaign.toml").write_text(spec.text)
         (out / "inputs" / "scenario.toml").write_text(spec.scenario.source_text)
         (out / "inputs" / "vehicle.toml").write_text(spec.vehicle.source_text)
         (out / "inputs" / "gains.toml").write_text(spec.gains.source_text)
         manifest.write_text(json.dumps({"name": spec.name, "draws": spec.draws, "seed": spec.seed,
-                                        "batch_size": spec.batch_size, "source": spec.label, "fingerprint": fp,
-                                        "version": __version__, "parameters": spec.parameter_names}, indent=1))
+                                        "batch_size": spec.batch_size, "source": spec.label,
+                                        "fingerprint": fingerprint(spec), "version": __version__,
+                                        "parameters": spec.parameter_names}, indent=1))
     (out / RESULTS).mkdir(exist_ok=True)
-    return [r for r in batches(spec) if not batch_path(out, r.start).exists()]
 
 
 def load_folder(out: str | Path) -> CampaignSpec:

@@ -23,6 +23,7 @@ from fcstack.campaign.folder import (
     batch_path,
     batches,
     default_out,
+    pending_batches,
     prepare_folder,
     read_results,
     write_table,
@@ -74,13 +75,14 @@ def run_campaign(spec: CampaignSpec, out: str | Path, scheduler: str | None = No
                  resume: bool = False, progress: DrawProgress | None = None) -> RunInfo:
     """Fly every draw not yet in ``out``; each finished batch is written as soon as it arrives."""
     out = Path(out)
-    todo = prepare_folder(spec, out, resume)
+    todo = pending_batches(spec, out, resume)
     all_batches = batches(spec)
     t0 = time.monotonic()
     if not todo:
         return RunInfo(out, 0, len(all_batches), 0.0, 0, scheduler or "none")
-    client, cluster, where = _client(scheduler, workers)
+    client, cluster, where = _client(scheduler, workers)  # before the folder: a wrong address leaves none
     try:
+        prepare_folder(spec, out)
         n_workers = len(client.scheduler_info().get("workers", {}))
         done = spec.draws - sum(len(r) for r in todo)
         if progress:
