@@ -1,4 +1,5 @@
-"""Build and drive the host-compiled C reference of the board's receive path (``firmware_bridge/c``).
+"""Build and drive the host-compiled C reference of the board's receive path: the firmware's own
+``firmware_bridge/firmware/board_rx.c`` behind a line-based harness (``harness.c``).
 
 The MAVLink C headers are generated on the spot by pymavlink's mavgen from the installed ``common.xml``,
 so the reference always matches the dialect the stack packs with; nothing generated is kept in the tree.
@@ -117,7 +118,7 @@ def build_cref(tmpdir: Path | str) -> Path:
     include = generate_headers(tmpdir / "mavlink_c")
     src_dir = tmpdir / "src"
     src_dir.mkdir(exist_ok=True)
-    package_c = resources.files("firmware_bridge") / "c"
+    package_c = resources.files("firmware_bridge") / "firmware"
     for name in SOURCES + HEADERS:
         (src_dir / name).write_bytes((package_c / name).read_bytes())
     binary = tmpdir / BINARY_NAME

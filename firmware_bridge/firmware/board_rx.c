@@ -32,25 +32,30 @@ static void motors_off(board_rx_t *rx)
     }
 }
 
-/* The whole command is judged before any of it is applied: a bad value is never clamped. */
-static board_rx_event_t check_command(const board_rx_t *rx, const mavlink_actuator_output_status_t *cmd)
+board_rx_event_t board_rx_check_speeds(const float omega_rad_s[BOARD_RX_MOTORS], float omega_max_rad_s)
 {
-    if (cmd->active != BOARD_RX_ACTIVE_MASK) {
-        return BOARD_RX_REJECT_MASK;
-    }
     for (unsigned i = 0; i < BOARD_RX_MOTORS; i++) {
-        const float omega = cmd->actuator[i];
+        const float omega = omega_rad_s[i];
         if (!isfinite(omega)) {
             return BOARD_RX_REJECT_NONFINITE;
         }
         if (omega < 0.0f) {
             return BOARD_RX_REJECT_NEGATIVE;
         }
-        if (omega > rx->omega_max_rad_s) {
+        if (omega > omega_max_rad_s) {
             return BOARD_RX_REJECT_ABOVE_MAX;
         }
     }
     return BOARD_RX_NONE;
+}
+
+/* The whole command is judged before any of it is applied: a bad value is never clamped. */
+static board_rx_event_t check_command(const board_rx_t *rx, const mavlink_actuator_output_status_t *cmd)
+{
+    if (cmd->active != BOARD_RX_ACTIVE_MASK) {
+        return BOARD_RX_REJECT_MASK;
+    }
+    return board_rx_check_speeds(cmd->actuator, rx->omega_max_rad_s);
 }
 
 static board_rx_event_t on_motor_command(board_rx_t *rx, const mavlink_message_t *msg, uint32_t now_ms)
@@ -142,6 +147,11 @@ static board_rx_event_t parse_byte(board_rx_t *rx, uint8_t byte, uint32_t now_ms
     rx->counters.parse_errors += errors;
     *completed = got != 0;
     *failed = got == 0 && errors > 0;
+    if (got && rx->on_frame) {
+        rx->counters.frames++;
+        rx->on_frame(&msg, now_ms, rx->frame_ctx);
+        return BOARD_RX_NONE;
+    }
     return got ? board_rx_handle(rx, &msg, now_ms) : BOARD_RX_NONE;
 }
 

@@ -73,6 +73,10 @@ typedef struct {
        when a failed frame is parsed again). */
     void (*sink)(board_rx_event_t ev, uint32_t now_ms, void *ctx);
     void *sink_ctx;
+    /* Optional: when set, every frame that passes its CRC goes here instead of board_rx_handle (the
+       firmware's board handles frames itself and uses only the parser and the checks below). */
+    void (*on_frame)(const mavlink_message_t *msg, uint32_t now_ms, void *ctx);
+    void *frame_ctx;
 } board_rx_t;
 
 void board_rx_init(board_rx_t *rx, uint8_t chan, float omega_max_rad_s, uint32_t watchdog_ms);
@@ -87,5 +91,9 @@ board_rx_event_t board_rx_handle(board_rx_t *rx, const mavlink_message_t *msg, u
 board_rx_event_t board_rx_tick(board_rx_t *rx, uint32_t now_ms);
 
 const char *board_rx_event_name(board_rx_event_t ev);
+
+/* The contract's value rules for the four speeds: finite, not negative, at most omega_max. Returns
+   BOARD_RX_NONE when they hold, else the first rule broken (motors in order). */
+board_rx_event_t board_rx_check_speeds(const float omega_rad_s[BOARD_RX_MOTORS], float omega_max_rad_s);
 
 #endif /* BOARD_RX_H */

@@ -1,0 +1,114 @@
+/*
+ * The board side of the fcstack wire contract (PROTOCOL.md) as firmware: MAVLink from the companion
+ * in (board_rx's resynchronizing parser), navigation samples from the navigation unit in, MAVLink to
+ * the companion and commands to the motors out, through hal.h only. C99, fixed-size state, no heap.
+ *
+ * Before the arm it forwards the navigation unit's samples stamped by its own clock and ignores motor
+ * commands (counted). At the arm the motors hold the rotors' speeds until the first command; the
+ * samples after it are stamped arm_stamp + tick * period. Real time: the latest valid command is
+ * applied (zero-order hold), and no valid command for 200 ms stops the motors and disarms. Lockstep
+ * (announced in the heartbeat's custom_mode bit 0): only the answer to the pending sample is applied,
+ * the pending sample is sent again after 100 ms, and 2 s without progress stops the motors and disarms.
+ */
+#ifndef BOARD_H
+#define BOARD_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "board_rx.h"
+#include "hal.h"
+
+#define BOARD_SYSID 1u
+#define BOARD_COMPID 1u            /* MAV_COMP_ID_AUTOPILOT1 */
+#define BOARD_PEER_SYSID 1u
+#define BOARD_PEER_COMPID 191u     /* MAV_COMP_ID_ONBOARD_COMPUTER */
+#define BOARD_COMMAND_WATCHDOG_MS 200u
+#define BOARD_LOCKSTEP_RESEND_MS 100u
+#define BOARD_LOCKSTEP_NO_PROGRESS_MS 2000u
+#define BOARD_HEARTBEAT_MS 1000u
+#define BOARD_CUSTOM_MODE_LOCKSTEP 1u
+
+typedef struct {
+    bool lockstep;
+    uint32_t period_ms;       /* control period, whole milliseconds */
+    uint32_t rpm_every;       /* RAW_RPM with every n-th sample */
+    float omega_max_rad_s;
+} board_config_t;
+
+typedef struct {
+    uint32_t tick;            /* sample index since the arm; HAL_TICK_NONE before the arm */
+    float q_body_to_ned[4];   /* w, x, y, z */
+    float omega_body_rad_s[3];
+    float pos_ned_m[3];
+    float vel_ned_m_s[3];
+    float rotor_rad_s[HAL_MOTORS]; /* measured motor speeds */
+} board_nav_t;
+
+typedef struct {
+    uint32_t n;
+    uint32_t max;
+    uint64_t sum;
+} board_cycles_t;
+
+typedef struct {
+    uint32_t samples_sent;    /* after the arm */
+    uint32_t resends;
+    uint32_t applied;
+    uint32_t reject_mask;
+    uint32_t reject_time;     /* time_usec not a whole number of milliseconds */
+    uint32_t reject_nonfinite;
+    uint32_t reject_negative;
+    uint32_t reject_above_max;
+    uint32_t stale;           /* valid, but answers no pending sample (lockstep) or one never sent */
+    uint32_t disarmed;        /* motor commands while disarmed (ignored) */
+    uint32_t wrong_source;    /* good frames from another sysid/compid than the companion's */
+    uint32_t arm_refused;     /* ARM_DISARM with param1 neither 1 nor 0 */
+    uint32_t watchdogs;
+    uint32_t no_progress;
+    uint32_t nav_dropped;     /* samples from before the arm that arrived after it, or after the disarm */
+} board_counters_t;
+
+typedef struct board {
+    board_rx_t rx;
+    board_config_t cfg;
+    bool armed;
+    bool companion_seen;
+    bool ended;               /* the plant ended the run: no more arming */
+    bool have_pending;
+    bool have_prearm;
+    uint32_t arm_stamp_ms;    /* time_boot_ms of the first sample after the arm */
+    uint32_t pending_ms;      /* stamp of the last sample sent */
+    uint32_t pending_tick;
+    board_nav_t pending;      /* the last sample after the arm, for lockstep re-sends */
+    float hold_rad_s[HAL_MOTORS]; /* the rotors' speeds before the arm */
+    uint32_t sent_pending_ms;
+    uint32_t last_progress_ms;
+    uint32_t last_cmd_ms;
+    uint32_t next_hb_ms;
+    uint32_t watchdog_after_ms; /* time from the last applied command to the watchdog, when it fired */
+    uint8_t last_why;         /* hal_why_t of the last disarm */
+    board_counters_t counters;
+    /* Timing, in hal_cycles() counts: every byte's parse cost is summed into the frame it ends. */
+    uint32_t frame_acc;
+    bool frame_done;
+    board_cycles_t frame_cycles, frame_window;
+    board_cycles_t cmd_cycles, cmd_window;
+} board_t;
+
+void board_init(board_t *b, const board_config_t *cfg);
+void board_configure(board_t *b, const board_config_t *cfg); /* before the arm only */
+
+/* Bytes from the companion's UART at now_ms. */
+void board_companion_bytes(board_t *b, const uint8_t *data, uint32_t n, uint32_t now_ms);
+
+/* A navigation sample at now_ms. */
+void board_nav(board_t *b, const board_nav_t *nav, uint32_t now_ms);
+
+/* The plant (or the vehicle's power) ended the run: stop and disarm. */
+void board_end(board_t *b, bool failed, uint32_t now_ms);
+
+/* Heartbeats, watchdogs, lockstep re-sends, reports: call at least once per millisecond. */
+void board_poll(board_t *b, uint32_t now_ms);
+
+#endif /* BOARD_H */

@@ -1,0 +1,266 @@
+"""The plant's end of the board firmware's second UART (framing in ``firmware/hil.h``), sans-I/O.
+
+``PlantSide`` plays the integrated navigation unit and the motors in front of the simulated ``World``:
+it sends navigation samples (frozen before the arm, at the control rate by the caller's clock), takes
+the motor frames the firmware sends, and steps the physics: in lockstep once per answered sample, in
+real time once per period with the latest speeds held. The rules of who may answer what live in the
+firmware; this side only simulates and measures (the true tracking error, as ``BoardCore`` does).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import struct
+from dataclasses import dataclass, field
+
+from fastcrc.crc16 import mcrf4xx
+
+from firmware_bridge.contract import DEFAULT_RPM_RATE_HZ
+from fcstack.params import Scenario, Vehicle
+from fcstack.trajectory import make_reference
+from sitl.world import World
+
+SYNC = b"\xa5\x5a"
+CONFIG, NAV, END, MOTOR, STATUS = 0x01, 0x02, 0x03, 0x81, 0x82
+TICK_NONE = 0xFFFFFFFF
+WHY = ("command", "arm", "disarm", "watchdog", "no_progress", "end")
+# hil.c's hal_report, in order.
+STATUS_FIELDS = (
+    "samples_sent", "resends", "commands_applied", "reject_mask", "reject_time", "reject_nonfinite",
+    "reject_negative", "reject_above_max", "commands_stale", "commands_while_disarmed", "wrong_source",
+    "arm_refused", "watchdogs", "no_progress", "nav_dropped", "frames", "parse_errors", "ignored",
+    "plant_bad_frames", "frame_cycles_n", "frame_cycles_max", "frame_cycles_mean", "cmd_cycles_n",
+    "cmd_cycles_max", "cmd_cycles_mean", "cycles_hz", "cycles_kind", "watchdog_after_ms", "last_why", "armed",
+)
+_NAV = struct.Struct("<I17f")
+_CONFIG = struct.Struct("<BBHf")
+_MOTOR = struct.Struct("<IBB4f")
+_STATUS = struct.Struct(f"<{len(STATUS_FIELDS)}I")
+
+
+class PlantLinkError(ValueError):
+    """A plant-link frame that cannot be built."""
+
+
+def frame(kind: int, payload: bytes) -> bytes:
+    if len(payload) > 255:
+        raise PlantLinkError(f"payload of {len(payload)} bytes: at most 255")
+    body = bytes((kind, len(payload))) + payload
+    return SYNC + body + struct.pack("<H", mcrf4xx(body, 0xFFFF))
+
+
+def config_frame(lockstep: bool, period_ms: int, rpm_every: int, omega_max_rad_s: float) -> bytes:
+    return frame(CONFIG, _CONFIG.pack(1 if lockstep else 0, rpm_every, period_ms, omega_max_rad_s))
+
+
+def nav_frame(tick: int, q, omega, pos, vel, rotors) -> bytes:
+    return frame(NAV, _NAV.pack(tick, *q, *omega, *pos, *vel, *rotors))
+
+
+def end_frame(failed: bool) -> bytes:
+    return frame(END, bytes((1 if failed else 0,)))
+
+
+@dataclass(frozen=True, slots=True)
+class Motor:
+    answers_tick: int
+    armed: bool
+    why: str
+    omega_rad_s: tuple[float, float, float, float]
+
+
+class FrameReader:
+    """Splits the firmware's byte stream into (kind, payload); bad frames are counted and skipped."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.bad = 0
+
+    def feed(self, data: bytes) -> list[tuple[int, bytes]]:
+        buf = self.buf
+        buf += data
+        out = []
+        while True:
+            i = buf.find(SYNC)
+            if i < 0:
+                del buf[:max(0, len(buf) - 1)]
+                return out
+            if i:
+                del buf[:i]
+            if len(buf) < 4 or len(buf) < 6 + buf[3]:
+                return out
+            n = buf[3]
+            body = bytes(buf[2:4 + n])
+            (crc,) = struct.unpack_from("<H", buf, 4 + n)
+            if mcrf4xx(body, 0xFFFF) != crc:
+                self.bad += 1
+                del buf[:1]
+                continue
+            del buf[:6 + n]
+            out.append((body[0], body[2:]))
+
+
+def decode_motor(payload: bytes) -> Motor:
+    tick, armed, why, *omega = _MOTOR.unpack(payload)
+    return Motor(tick, bool(armed), WHY[why] if why < len(WHY) else str(why), tuple(omega))
+
+
+def decode_status(payload: bytes) -> dict[str, int]:
+    return dict(zip(STATUS_FIELDS, _STATUS.unpack(payload)))
+
+
+@dataclass
+class PlantStats:
+    ticks: int = 0
+    motor_frames: int = 0
+    stale_motor: int = 0  # lockstep answers for another tick than the current one (the firmware never sends them)
+    late_periods: int = 0
+    events: list = field(default_factory=list)
+
+
+class PlantSide:
+    """The world behind the firmware. ``outbox``: frames for the firmware; ``done`` once the run is over."""
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, lockstep: bool, now_s: float,
+                 duration_s: float | None = None) -> None:
+        self.scenario, self.lockstep = scenario, lockstep
+        self.world = World(vehicle, scenario)
+        # Read from a copy: reading the sensor steps its noise (as BoardCore does).
+        self._prearm = copy.deepcopy(self.world.sensor).measure()
+        self.reference = make_reference(scenario.trajectory) if scenario.mode == "position" else None
+        self.duration_s = duration_s if duration_s is not None else scenario.duration_s
+        self.period_s = 1.0 / scenario.control_hz
+        self.period_ms = 1000 // scenario.control_hz
+        self.rpm_every = max(1, scenario.control_hz // DEFAULT_RPM_RATE_HZ)
+        self.omega_max = vehicle.omega_max_rad_s
+        x0 = self.world.state
+        self.cmd = (x0[13], x0[14], x0[15], x0[16])
+        self.outbox: list[bytes] = [config_frame(lockstep, self.period_ms, self.rpm_every, self.omega_max)]
+        self.reader = FrameReader()
+        self.stats = PlantStats()
+        self.status: dict[str, int] = {}
+        self.motor_log: list[tuple[float, Motor]] = []
+        self.armed = False
+        self.done = False
+        self.failed = False
+        self.reason = ""
+        self.start_s = now_s
+        self.next_tick_s = now_s
+        self.track: list = []
+
+    def _event(self, now_s: float, kind: str, text: str) -> None:
+        self.stats.events.append({"t_wall_s": round(now_s - self.start_s, 6), "t_sim_s": self.world.t_s,
+                                  "kind": kind, "text": text})
+
+    def _send_sample(self) -> None:
+        s = self.world.sample()
+        x = self.world.state
+        self.outbox.append(nav_frame(self.world.tick, s.q_body_to_ned, s.omega_body_rad_s, s.pos_ned_m,
+                                     s.vel_ned_m_s, x[13:17]))
+
+    def _record_truth(self) -> None:
+        if self.reference is None:
+            return
+        x = self.world.state
+        ref = self.reference(self.world.t_s)
+        self.track.append((self.world.t_s, math.dist(x[0:3], ref.pos_ned_m), math.dist(x[3:6], ref.vel_ned_m_s)))
+
+    def _advance(self, now_s: float) -> bool:
+        """One control period; False once the run is over."""
+        self.world.advance(self.cmd)
+        self.stats.ticks += 1
+        self._record_truth()
+        if not self.world.finite():
+            self._end(now_s, True, "the simulated state is no longer finite")
+            return False
+        if self.world.t_s > self.duration_s + 1e-9:
+            self._end(now_s, False, f"duration {self.duration_s:g} s reached")
+            return False
+        return True
+
+    def _end(self, now_s: float, failed: bool, reason: str) -> None:
+        self.outbox.append(end_frame(failed))
+        self.finish(now_s, failed, reason)
+
+    def finish(self, now_s: float, failed: bool, reason: str) -> None:
+        if not self.done:
+            self.done, self.failed, self.reason = True, failed, reason
+            self._event(now_s, "error" if failed else "info", reason)
+
+    # --- inputs -------------------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now_s: float) -> None:
+        for kind, payload in self.reader.feed(data):
+            if kind == STATUS:
+                self.status = decode_status(payload)
+            elif kind == MOTOR:
+                self._on_motor(decode_motor(payload), now_s)
+
+    def _on_motor(self, m: Motor, now_s: float) -> None:
+        self.stats.motor_frames += 1
+        self.motor_log.append((now_s, m))
+        if self.done:
+            return
+        if m.why == "arm" and not self.armed:
+            self.armed = True
+            self._event(now_s, "arm", "armed: physics starts")
+            self.next_tick_s = now_s + self.period_s
+            self._record_truth()
+            self._send_sample()
+            return
+        if not m.armed:
+            if self.armed:
+                self.armed = False
+                self.cmd = (0.0, 0.0, 0.0, 0.0)
+                failed = m.why in ("watchdog", "no_progress")
+                self.finish(now_s, failed, f"the firmware disarmed ({m.why}) at t = {self.world.t_s:.3f} s")
+            return
+        if m.why != "command":
+            return
+        self.cmd = m.omega_rad_s
+        if self.lockstep:
+            if m.answers_tick != self.world.tick:
+                self.stats.stale_motor += 1
+                return
+            if self._advance(now_s):
+                self._send_sample()
+
+    # --- time ---------------------------------------------------------------------------------------
+
+    def poll(self, now_s: float) -> float:
+        """Do what is due at ``now_s``; the time of the next thing due."""
+        if self.done:
+            return math.inf
+        if not self.armed or not self.lockstep:
+            if now_s >= self.next_tick_s:
+                late = now_s - self.next_tick_s
+                steps = max(1, math.floor(late / self.period_s) + 1)
+                if not self.armed:
+                    self.outbox.append(nav_frame(TICK_NONE, *self._prearm_fields()))
+                    self.next_tick_s += self.period_s * steps
+                else:
+                    if late > self.period_s:
+                        self.stats.late_periods += 1
+                    self.next_tick_s += self.period_s
+                    if self._advance(now_s):
+                        self._send_sample()
+            return self.next_tick_s
+        return math.inf
+
+    def _prearm_fields(self):
+        pos, vel, q, w = self._prearm
+        x = self.world.state
+        return q, w, pos, vel, x[13:17]
+
+    # --- results ------------------------------------------------------------------------------------
+
+    def truth(self) -> dict | None:
+        if not self.track:
+            return None
+        n = len(self.track)
+        return {
+            "pos_err_rms_m": math.sqrt(sum(p * p for _, p, _ in self.track) / n),
+            "pos_err_max_m": max(p for _, p, _ in self.track),
+            "vel_err_rms_m_s": math.sqrt(sum(v * v for _, _, v in self.track) / n),
+        }
