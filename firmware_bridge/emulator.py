@@ -41,6 +41,11 @@ def add_parser(sub, add_config, add_log) -> None:
     where.add_argument("--pty", action="store_true",
                        help="open a new pseudo-terminal and print its device path (the default)")
     where.add_argument("--port", metavar="DEVICE", help="serve a real serial port instead (the hardware paces)")
+    where.add_argument("--qemu", action="store_true",
+                       help="run the board firmware (C, Cortex-M4F) on QEMU's mps2-an386 instead of the Python "
+                       "board, with the plant on its second UART; the companion's pty as with --pty")
+    p.add_argument("--firmware", metavar="ELF", help="with --qemu: the firmware to boot (default: build it, as "
+                   "`fcstack firmware build` does, into a per-user cache)")
     p.add_argument("--baud", type=int, default=SERIAL_BAUD, help="line rate, 8N1 (default: %(default)s)")
     p.add_argument("--lockstep", action="store_true",
                    help="advance the physics only when the answer to each sample arrives")
@@ -107,6 +112,10 @@ class _Capture:
 
 def cmd_board(args) -> int:
     _check_args(args)
+    if args.qemu or args.firmware:
+        from firmware_bridge.qemu_cli import cmd_board_qemu
+
+        return cmd_board_qemu(args)
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
     signing = signing_from_args(args.signing_key)
     down, up = _lines(args, paced=args.port is None)

@@ -162,6 +162,10 @@ class PacedLink:
 
     # --- the rest ---------------------------------------------------------------------------------
 
+    def next_due_s(self, now_s: float) -> float:
+        """When either line next has bytes to hand over, or a stall is due (inf: nothing pending)."""
+        return min(self.up.next_s(now_s), self.down.next_s(now_s), self._next_stall_s)
+
     def drain(self, timeout_s: float) -> None:
         """Deliver what the down line still carries (a final ACK or heartbeat), for at most ``timeout_s``."""
         clock = self._clock

@@ -1,9 +1,10 @@
 """The plant's end of the board firmware's second UART (framing in ``firmware/hil.h``), sans-I/O.
 
 ``PlantSide`` plays the integrated navigation unit and the motors in front of the simulated ``World``:
-it sends navigation samples (frozen before the arm, at the control rate by the caller's clock), takes
-the motor frames the firmware sends, and steps the physics: in lockstep once per answered sample, in
-real time once per period with the latest speeds held. The rules of who may answer what live in the
+it sends the state before the arm once (the firmware streams it), takes the motor frames the firmware
+sends, and steps the physics from the arm: in lockstep once per answered sample, in real time once per
+period with the latest speeds held, sending each period's navigation sample (with the rotor speeds at
+the RAW_RPM rate only: QEMU's UART model takes about 50 us per byte). The rules of who may answer what live in the
 firmware; this side only simulates and measures (the true tracking error, as ``BoardCore`` does).
 """
 
@@ -33,7 +34,8 @@ STATUS_FIELDS = (
     "plant_bad_frames", "frame_cycles_n", "frame_cycles_max", "frame_cycles_mean", "cmd_cycles_n",
     "cmd_cycles_max", "cmd_cycles_mean", "cycles_hz", "cycles_kind", "watchdog_after_ms", "last_why", "armed",
 )
-_NAV = struct.Struct("<I17f")
+_NAV = struct.Struct("<I13f")
+_ROTORS = struct.Struct("<4f")
 _CONFIG = struct.Struct("<BBHf")
 _MOTOR = struct.Struct("<IBB4f")
 _STATUS = struct.Struct(f"<{len(STATUS_FIELDS)}I")
@@ -50,12 +52,13 @@ def frame(kind: int, payload: bytes) -> bytes:
     return SYNC + body + struct.pack("<H", mcrf4xx(body, 0xFFFF))
 
 
-def config_frame(lockstep: bool, period_ms: int, rpm_every: int, omega_max_rad_s: float) -> bytes:
-    return frame(CONFIG, _CONFIG.pack(1 if lockstep else 0, rpm_every, period_ms, omega_max_rad_s))
+def config_frame(lockstep: bool, period_ms: int, omega_max_rad_s: float) -> bytes:
+    return frame(CONFIG, _CONFIG.pack(1 if lockstep else 0, 0, period_ms, omega_max_rad_s))
 
 
-def nav_frame(tick: int, q, omega, pos, vel, rotors) -> bytes:
-    return frame(NAV, _NAV.pack(tick, *q, *omega, *pos, *vel, *rotors))
+def nav_frame(tick: int, q, omega, pos, vel, rotors=None) -> bytes:
+    payload = _NAV.pack(tick, *q, *omega, *pos, *vel)
+    return frame(NAV, payload if rotors is None else payload + _ROTORS.pack(*rotors))
 
 
 def end_frame(failed: bool) -> bytes:
@@ -136,7 +139,9 @@ class PlantSide:
         self.omega_max = vehicle.omega_max_rad_s
         x0 = self.world.state
         self.cmd = (x0[13], x0[14], x0[15], x0[16])
-        self.outbox: list[bytes] = [config_frame(lockstep, self.period_ms, self.rpm_every, self.omega_max)]
+        pos, vel, q, w = self._prearm
+        self.outbox: list[bytes] = [config_frame(lockstep, self.period_ms, self.omega_max),
+                                    nav_frame(TICK_NONE, q, w, pos, vel, x0[13:17])]
         self.reader = FrameReader()
         self.stats = PlantStats()
         self.status: dict[str, int] = {}
@@ -146,7 +151,7 @@ class PlantSide:
         self.failed = False
         self.reason = ""
         self.start_s = now_s
-        self.next_tick_s = now_s
+        self.next_tick_s = math.inf
         self.track: list = []
 
     def _event(self, now_s: float, kind: str, text: str) -> None:
@@ -156,8 +161,9 @@ class PlantSide:
     def _send_sample(self) -> None:
         s = self.world.sample()
         x = self.world.state
-        self.outbox.append(nav_frame(self.world.tick, s.q_body_to_ned, s.omega_body_rad_s, s.pos_ned_m,
-                                     s.vel_ned_m_s, x[13:17]))
+        tick = self.world.tick
+        self.outbox.append(nav_frame(tick, s.q_body_to_ned, s.omega_body_rad_s, s.pos_ned_m, s.vel_ned_m_s,
+                                     x[13:17] if tick % self.rpm_every == 0 else None))
 
     def _record_truth(self) -> None:
         if self.reference is None:
@@ -230,28 +236,15 @@ class PlantSide:
 
     def poll(self, now_s: float) -> float:
         """Do what is due at ``now_s``; the time of the next thing due."""
-        if self.done:
+        if self.done or not self.armed or self.lockstep:
             return math.inf
-        if not self.armed or not self.lockstep:
-            if now_s >= self.next_tick_s:
-                late = now_s - self.next_tick_s
-                steps = max(1, math.floor(late / self.period_s) + 1)
-                if not self.armed:
-                    self.outbox.append(nav_frame(TICK_NONE, *self._prearm_fields()))
-                    self.next_tick_s += self.period_s * steps
-                else:
-                    if late > self.period_s:
-                        self.stats.late_periods += 1
-                    self.next_tick_s += self.period_s
-                    if self._advance(now_s):
-                        self._send_sample()
-            return self.next_tick_s
-        return math.inf
-
-    def _prearm_fields(self):
-        pos, vel, q, w = self._prearm
-        x = self.world.state
-        return q, w, pos, vel, x[13:17]
+        if now_s >= self.next_tick_s:
+            if now_s - self.next_tick_s > self.period_s:
+                self.stats.late_periods += 1
+            self.next_tick_s += self.period_s
+            if self._advance(now_s):
+                self._send_sample()
+        return self.next_tick_s
 
     # --- results ------------------------------------------------------------------------------------
 

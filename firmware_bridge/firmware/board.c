@@ -168,6 +168,7 @@ static void on_arm_disarm(board_t *b, const mavlink_command_long_t *cmd, uint32_
         const uint32_t now_stamp = stamp_now(b, now_ms);
         b->arm_stamp_ms = now_stamp > next ? now_stamp : next;
         b->have_pending = false;
+        b->have_prearm = false; /* from now on the samples are the navigation unit's, or none */
         b->last_cmd_ms = b->last_progress_ms = b->sent_pending_ms = now_ms;
         send_heartbeat(b);
         motors(b, b->hold_rad_s, HAL_TICK_NONE, HAL_WHY_ARM);
@@ -232,12 +233,13 @@ void board_nav(board_t *b, const board_nav_t *nav, uint32_t now_ms)
             b->counters.nav_dropped++; /* sent before the arm, arrived after it */
             return;
         }
-        /* The frozen state before the arm, stamped by this board's clock. */
-        memcpy(b->hold_rad_s, nav->rotor_rad_s, sizeof b->hold_rad_s);
+        /* The state before the arm, which board_poll streams at the control rate. */
+        b->prearm = *nav;
+        if (nav->has_rotors) {
+            memcpy(b->hold_rad_s, nav->rotor_rad_s, sizeof b->hold_rad_s);
+        }
         b->have_prearm = true;
-        b->pending_ms = stamp_now(b, now_ms);
-        b->have_pending = true;
-        send_sample(b, b->pending_ms, nav);
+        board_poll(b, now_ms);
         return;
     }
     if (!b->armed) {
@@ -251,7 +253,7 @@ void board_nav(board_t *b, const board_nav_t *nav, uint32_t now_ms)
     b->sent_pending_ms = now_ms;
     send_sample(b, b->pending_ms, nav);
     b->counters.samples_sent++;
-    if (nav->tick % b->cfg.rpm_every == 0u) {
+    if (nav->has_rotors) {
         for (uint8_t i = 0; i < HAL_MOTORS; i++) {
             mavlink_message_t msg;
             mavlink_msg_raw_rpm_pack_chan(BOARD_SYSID, BOARD_COMPID, b->rx.chan, &msg, i,
@@ -283,6 +285,12 @@ void board_poll(board_t *b, uint32_t now_ms)
         b->next_hb_ms += BOARD_HEARTBEAT_MS * ((now_ms - b->next_hb_ms) / BOARD_HEARTBEAT_MS + 1u);
     }
     if (!b->armed) {
+        if (b->have_prearm && (int32_t)(now_ms - b->next_prearm_ms) >= 0) {
+            b->pending_ms = stamp_now(b, now_ms);
+            b->have_pending = true;
+            send_sample(b, b->pending_ms, &b->prearm);
+            b->next_prearm_ms += b->cfg.period_ms * ((now_ms - b->next_prearm_ms) / b->cfg.period_ms + 1u);
+        }
         return;
     }
     if (b->cfg.lockstep) {
@@ -308,7 +316,7 @@ void board_poll(board_t *b, uint32_t now_ms)
 
 void board_configure(board_t *b, const board_config_t *cfg)
 {
-    if (b->armed || cfg->period_ms == 0u || cfg->rpm_every == 0u) {
+    if (b->armed || cfg->period_ms == 0u) {
         return;
     }
     b->cfg = *cfg;

@@ -3,8 +3,8 @@
  * in (board_rx's resynchronizing parser), navigation samples from the navigation unit in, MAVLink to
  * the companion and commands to the motors out, through hal.h only. C99, fixed-size state, no heap.
  *
- * Before the arm it forwards the navigation unit's samples stamped by its own clock and ignores motor
- * commands (counted). At the arm the motors hold the rotors' speeds until the first command; the
+ * Before the arm it streams the navigation unit's latest sample (the frozen initial state) at the
+ * control rate, stamped by its own clock, and ignores motor commands (counted). At the arm the motors hold the rotors' speeds until the first command; the
  * samples after it are stamped arm_stamp + tick * period. Real time: the latest valid command is
  * applied (zero-order hold), and no valid command for 200 ms stops the motors and disarms. Lockstep
  * (announced in the heartbeat's custom_mode bit 0): only the answer to the pending sample is applied,
@@ -32,7 +32,6 @@
 typedef struct {
     bool lockstep;
     uint32_t period_ms;       /* control period, whole milliseconds */
-    uint32_t rpm_every;       /* RAW_RPM with every n-th sample */
     float omega_max_rad_s;
 } board_config_t;
 
@@ -42,7 +41,8 @@ typedef struct {
     float omega_body_rad_s[3];
     float pos_ned_m[3];
     float vel_ned_m_s[3];
-    float rotor_rad_s[HAL_MOTORS]; /* measured motor speeds */
+    float rotor_rad_s[HAL_MOTORS]; /* measured motor speeds, when has_rotors (at the RAW_RPM rate) */
+    bool has_rotors;
 } board_nav_t;
 
 typedef struct {
@@ -86,6 +86,8 @@ typedef struct board {
     uint32_t last_progress_ms;
     uint32_t last_cmd_ms;
     uint32_t next_hb_ms;
+    uint32_t next_prearm_ms;
+    board_nav_t prearm;       /* the sample streamed before the arm */
     uint32_t watchdog_after_ms; /* time from the last applied command to the watchdog, when it fired */
     uint8_t last_why;         /* hal_why_t of the last disarm */
     board_counters_t counters;

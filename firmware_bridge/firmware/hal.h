@@ -42,10 +42,10 @@ uint32_t hal_millis(void);
 /* A free-running counter for timing the board's own work, and its rate in Hz. */
 uint32_t hal_cycles(void);
 uint32_t hal_cycles_hz(void);
-/* What hal_cycles counts: HAL_CYCLES_CLOCK (a clock, not the CPU), HAL_CYCLES_SYSTICK (the SysTick
-   at the CPU clock), HAL_CYCLES_DWT (the CPU's cycle counter). */
+/* What hal_cycles counts: HAL_CYCLES_CLOCK (a clock, not the CPU), HAL_CYCLES_TIMER (a timer at
+   the CPU clock), HAL_CYCLES_DWT (the CPU's cycle counter). */
 #define HAL_CYCLES_CLOCK 0u
-#define HAL_CYCLES_SYSTICK 1u
+#define HAL_CYCLES_TIMER 1u
 #define HAL_CYCLES_DWT 2u
 uint32_t hal_cycles_kind(void);
 

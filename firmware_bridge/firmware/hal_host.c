@@ -85,7 +85,7 @@ int main(void)
 {
     static char line[1 << 17];
     static uint8_t bytes[1 << 16];
-    const board_config_t defaults = {false, 4u, 5u, 1000.0f};
+    const board_config_t defaults = {false, 4u, 1000.0f};
     board_init(&board, &defaults);
     unsigned long lineno = 0;
     while (fgets(line, sizeof line, stdin)) {

@@ -1,8 +1,9 @@
 /*
  * Hardware layer for the Arm MPS2 AN386 (Cortex-M4 at 25 MHz), as QEMU's mps2-an386 emulates it:
  * CMSDK APB UART0 (0x40004000) to the companion, UART1 (0x40005000) to the plant, both received
- * by interrupt into ring buffers and sent by polling; SysTick at the CPU clock for the millisecond
- * tick and the cycle counter. The DWT cycle counter is used when it counts (QEMU does not emulate it).
+ * by interrupt into ring buffers and sent by polling; SysTick for the millisecond tick; the CMSDK
+ * TIMER0 (0x40000000), free-running at the CPU clock, as the cycle counter, or the DWT cycle counter
+ * when it counts (QEMU 7.2 does not emulate it: it reads 0).
  */
 #include <stdint.h>
 
@@ -11,6 +12,7 @@
 
 #define CPU_HZ 25000000u
 #define BAUD 921600u
+#define CYCLES_PER_MS (CPU_HZ / 1000u)
 
 typedef struct {
     volatile uint32_t data;
@@ -26,6 +28,9 @@ typedef struct {
 #define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
 #define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
 #define NVIC_ISER0 (*(volatile uint32_t *)0xE000E100u)
+#define TIMER0_CTRL (*(volatile uint32_t *)0x40000000u)
+#define TIMER0_VALUE (*(volatile uint32_t *)0x40000004u)
+#define TIMER0_RELOAD (*(volatile uint32_t *)0x40000008u)
 #define DEMCR (*(volatile uint32_t *)0xE000EDFCu)
 #define DWT_CTRL (*(volatile uint32_t *)0xE0001000u)
 #define DWT_CYCCNT (*(volatile uint32_t *)0xE0001004u)
@@ -47,6 +52,9 @@ static hil_rx_t plant_rx;
 
 static void ring_isr(cmsdk_uart_t *u, ring_t *r)
 {
+    /* Clear first, then drain: a byte that lands after the last read raises the interrupt again.
+       (Cleared last, its interrupt would be lost, and the UART, holding it, would take no more.) */
+    u->intstatus = 2u;
     while (u->state & 2u) {
         const uint8_t c = (uint8_t)u->data;
         if (r->head - r->tail < RING) {
@@ -56,7 +64,6 @@ static void ring_isr(cmsdk_uart_t *u, ring_t *r)
             r->overruns++;
         }
     }
-    u->intstatus = 2u;
 }
 
 void Uart0Rx_Handler(void)
@@ -84,12 +91,7 @@ uint32_t hal_cycles(void)
     if (use_dwt) {
         return DWT_CYCCNT;
     }
-    uint32_t ms, val;
-    do {
-        ms = ms_count;
-        val = SYST_CVR;
-    } while (ms != ms_count);
-    return ms * (CPU_HZ / 1000u) + (CPU_HZ / 1000u - 1u - val);
+    return 0xFFFFFFFFu - TIMER0_VALUE; /* a free-running down counter at the CPU clock */
 }
 
 uint32_t hal_cycles_hz(void)
@@ -99,7 +101,7 @@ uint32_t hal_cycles_hz(void)
 
 uint32_t hal_cycles_kind(void)
 {
-    return use_dwt ? HAL_CYCLES_DWT : HAL_CYCLES_SYSTICK;
+    return use_dwt ? HAL_CYCLES_DWT : HAL_CYCLES_TIMER;
 }
 
 void hal_uart_write(unsigned port, const uint8_t *data, size_t n)
@@ -130,13 +132,16 @@ static void uart_init(cmsdk_uart_t *u)
 
 int main(void)
 {
-    const board_config_t defaults = {false, 4u, 5u, 1000.0f};
+    const board_config_t defaults = {false, 4u, 1000.0f};
     board_init(&board, &defaults);
     uart_init(UART0);
     uart_init(UART1);
-    SYST_RVR = CPU_HZ / 1000u - 1u;
+    SYST_RVR = CYCLES_PER_MS - 1u;
     SYST_CVR = 0;
     SYST_CSR = 7u; /* enable, interrupt, CPU clock */
+    TIMER0_RELOAD = 0xFFFFFFFFu;
+    TIMER0_VALUE = 0xFFFFFFFFu;
+    TIMER0_CTRL = 1u; /* enabled, no interrupt */
     DEMCR |= 1u << 24;
     DWT_CTRL |= 1u;
     const uint32_t c0 = DWT_CYCCNT;
@@ -159,11 +164,12 @@ int main(void)
             board_poll(&board, now);
             polled = now;
         }
-        /* Sleep until the next interrupt; with interrupts masked a pending one still ends the WFI. */
-        __asm volatile("cpsid i" ::: "memory");
+        /* Sleep until the next interrupt. With interrupts masked around the check, a pending one
+           should still end the WFI, but QEMU's M-profile model only wakes for an interrupt that could
+           be taken, so the check runs unmasked: an interrupt between the check and the WFI costs at
+           most one SysTick period (1 ms). */
         if (rx0.tail == rx0.head && rx1.tail == rx1.head && (ms_count == polled || !hil_configured())) {
             __asm volatile("wfi" ::: "memory");
         }
-        __asm volatile("cpsie i" ::: "memory");
     }
 }

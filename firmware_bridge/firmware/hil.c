@@ -102,13 +102,14 @@ void hal_report(const struct board *b)
 static void on_plant_frame(const hil_rx_t *h, board_t *b, uint32_t now_ms)
 {
     const uint8_t *p = h->payload;
-    if (h->type == HIL_NAV && h->len == 72u) {
+    if (h->type == HIL_NAV && (h->len == 56u || h->len == 72u)) {
         board_nav_t nav;
         nav.tick = get_u32(p);
+        nav.has_rotors = h->len == 72u;
         float *dst[] = {nav.q_body_to_ned, nav.omega_body_rad_s, nav.pos_ned_m, nav.vel_ned_m_s, nav.rotor_rad_s};
         const unsigned count[] = {4, 3, 3, 3, 4};
         p += 4;
-        for (unsigned v = 0; v < 5; v++) {
+        for (unsigned v = 0; v < (nav.has_rotors ? 5u : 4u); v++) {
             for (unsigned i = 0; i < count[v]; i++, p += 4) {
                 dst[v][i] = get_f32(p);
             }
@@ -117,7 +118,6 @@ static void on_plant_frame(const hil_rx_t *h, board_t *b, uint32_t now_ms)
     } else if (h->type == HIL_CONFIG && h->len == 8u) {
         board_config_t cfg;
         cfg.lockstep = p[0] != 0u;
-        cfg.rpm_every = p[1];
         cfg.period_ms = (uint32_t)p[2] | (uint32_t)p[3] << 8;
         cfg.omega_max_rad_s = get_f32(p + 4);
         board_configure(b, &cfg);

@@ -4,14 +4,16 @@
  *
  *   0xA5 0x5A TYPE LEN PAYLOAD[LEN] CRC16   (CRC-16/MCRF4XX, as MAVLink's, over TYPE..PAYLOAD, LE)
  *
- *   plant -> board   0x01 CONFIG  u8 lockstep, u8 rpm_every, u16 period_ms, f32 omega_max_rad_s
- *                    0x02 NAV     u32 tick (0xFFFFFFFF before the arm), f32 q[4] (w,x,y,z body to NED),
- *                                 f32 omega_body[3], f32 pos_ned[3], f32 vel_ned[3], f32 rotor_rad_s[4]
+ *   plant -> board   0x01 CONFIG  u8 lockstep, u8 0, u16 period_ms, f32 omega_max_rad_s
+ *                    0x02 NAV     u32 tick (0xFFFFFFFF: the state before the arm, which the board
+ *                                 streams itself), f32 q[4] (w,x,y,z body to NED), f32 omega_body[3],
+ *                                 f32 pos_ned[3], f32 vel_ned[3], and at the RAW_RPM rate only
+ *                                 f32 rotor_rad_s[4] (measured motor speeds)
  *                    0x03 END     u8 failed: the run is over, stop and disarm
  *   board -> plant   0x81 MOTOR   u32 answers_tick, u8 armed, u8 why (hal_why_t), f32 omega_rad_s[4]
  *                    0x82 STATUS  u32 x HIL_STATUS_WORDS: the counters, in the order of hil.c's report
  *
- * All little-endian. hal_motor_output and hal_report of the emulated builds live here.
+ * All little-endian. Few bytes on purpose: QEMU's UART model takes about 50 us per received byte. hal_motor_output and hal_report of the emulated builds live here.
  */
 #ifndef HIL_H
 #define HIL_H

@@ -11,17 +11,16 @@ from __future__ import annotations
 import math
 
 import pytest
+from fw_sim import PyBoard, fly_in_process, messages
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_bridge import contract as c
 from firmware_bridge.firmware_build import build_firmware
 from firmware_bridge.fw_host import HostBoard, HostFirmware
 from firmware_bridge.plant_link import PlantSide
-from fcstack.control.tlc import TlcController
 from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
-from fcstack.params import load_gains, load_scenario, load_vehicle
+from fcstack.params import load_scenario, load_vehicle
 from fcstack.runtime.companion import Companion
-from fcstack.trajectory import make_reference
 from sitl.board import BoardCore
 
 # BoardCore's names for the firmware's counters.
@@ -32,23 +31,6 @@ REJECTS = {"bad_active_mask": "reject_mask", "bad_time": "reject_time", "non_fin
 @pytest.fixture(scope="module")
 def fw_host(tmp_path_factory):
     return build_firmware("host", tmp_path_factory.mktemp("fw_host")).binary
-
-
-class PyBoard:
-    def __init__(self, core: BoardCore) -> None:
-        self.core = core
-
-    @property
-    def done(self) -> bool:
-        return self.core.done
-
-    def step(self, t_ms: int, now_s: float, companion: bytes = b"") -> bytes:
-        self.core.poll(now_s)
-        if companion:
-            self.core.receive(companion, now_s)
-        out = b"".join(self.core.outbox)
-        self.core.outbox.clear()
-        return out
 
 
 def bad_commands(t_arm_ms: int):
@@ -73,42 +55,6 @@ def bad_commands(t_arm_ms: int):
         t_arm_ms + 68: stranger.actuator_output_status(0, (400.0,) * 4),
     }
     return lambda t_ms: plan.get(t_ms, b"")
-
-
-def fly(board, lockstep: bool, duration_s: float, scenario, vehicle, inject=None, mute_from_ms=None,
-        drop_at_ms=(), max_ms=20000):
-    """Fly ``board`` with a companion on a 1 ms clock; the board's messages and the companion."""
-    comp = Companion(TlcController(vehicle, load_gains(), scenario.control_hz, "position"),
-                     make_reference(scenario.trajectory), duration_s, 0.0, vehicle.omega_max_rad_s)
-    down = bytearray()
-    to_board = b""
-    for t_ms in range(max_ms):
-        now_s = t_ms / 1000.0
-        out = board.step(t_ms, now_s, to_board)
-        down += out
-        if board.done:
-            break
-        if out:
-            comp.receive(out, now_s)
-        comp.poll(now_s)
-        to_board = b"".join(comp.outbox)
-        comp.outbox.clear()
-        if t_ms in drop_at_ms or (mute_from_ms is not None and t_ms >= mute_from_ms):
-            to_board = b""
-        if inject is not None:
-            to_board = inject(t_ms) + to_board
-    return messages(bytes(down)), comp
-
-
-def messages(data: bytes) -> dict[str, list]:
-    mav = mavlink.MAVLink(None)
-    mav.robust_parsing = True
-    by_type: dict[str, list] = {}
-    for msg in mav.parse_buffer(data) or []:
-        d = msg.to_dict()
-        kind = d.pop("mavpackettype")
-        by_type.setdefault(kind, []).append(d)
-    return by_type
 
 
 def assert_same_messages(py: dict, fw: dict) -> None:
@@ -145,10 +91,10 @@ def test_the_firmware_flies_case_b_as_the_python_board_does(fw_host, lockstep):
     vehicle, scenario, py, fw, host = boards(fw_host, "case-b", lockstep)
     with fw:
         # Where the arm falls is known from a dry run of the Python board; the injections follow it.
-        _, probe = fly(PyBoard(BoardCore(vehicle, scenario, lockstep, 0.0)), lockstep, 0.3, scenario, vehicle)
+        _, probe = fly_in_process(PyBoard(BoardCore(vehicle, scenario, lockstep, 0.0)), lockstep, 0.3, scenario, vehicle)
         inject = bad_commands(_arm_ms(probe))
-        py_msgs, py_comp = fly(py, lockstep, 2.0, scenario, vehicle, inject, drop_at_ms=(400,))
-        fw_msgs, fw_comp = fly(host, lockstep, 2.0, scenario, vehicle, bad_commands(_arm_ms(probe)),
+        py_msgs, py_comp = fly_in_process(py, lockstep, 2.0, scenario, vehicle, inject, drop_at_ms=(400,))
+        fw_msgs, fw_comp = fly_in_process(host, lockstep, 2.0, scenario, vehicle, bad_commands(_arm_ms(probe)),
                                drop_at_ms=(400,))
     assert py_comp.exit_code == fw_comp.exit_code == 0, (py_comp.reason, fw_comp.reason)
     assert_same_messages(py_msgs, fw_msgs)
@@ -177,8 +123,8 @@ def test_the_firmware_flies_case_b_as_the_python_board_does(fw_host, lockstep):
 def test_the_firmware_watchdog_fires_as_the_python_board_does(fw_host):
     vehicle, scenario, py, fw, host = boards(fw_host, "hover", False)
     with fw:
-        py_msgs, py_comp = fly(py, False, 5.0, scenario, vehicle, mute_from_ms=1000)
-        fw_msgs, fw_comp = fly(host, False, 5.0, scenario, vehicle, mute_from_ms=1000)
+        py_msgs, py_comp = fly_in_process(py, False, 5.0, scenario, vehicle, mute_from_ms=1000)
+        fw_msgs, fw_comp = fly_in_process(host, False, 5.0, scenario, vehicle, mute_from_ms=1000)
     assert_same_messages(py_msgs, fw_msgs)
     assert fw_msgs["STATUSTEXT"][0]["text"].startswith("command watchdog")
     k = host.plant.status
@@ -194,7 +140,7 @@ def test_the_firmware_watchdog_fires_as_the_python_board_does(fw_host):
 def test_lockstep_without_answers_stops_after_two_seconds(fw_host):
     vehicle, scenario, py, fw, host = boards(fw_host, "hover", True)
     with fw:
-        fw_msgs, _ = fly(host, True, 5.0, scenario, vehicle, mute_from_ms=500)
+        fw_msgs, _ = fly_in_process(host, True, 5.0, scenario, vehicle, mute_from_ms=500)
     k = host.plant.status
     assert k["no_progress"] == 1 and k["last_why"] == 4 and k["watchdogs"] == 0
     assert 15 <= k["resends"] <= 21  # every 100 ms for 2 s

@@ -1,0 +1,93 @@
+"""``fcstack board --qemu``: options to the emulated board (see ``qemu_board``), the pty, the log, the summary."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from pathlib import Path
+
+from firmware_bridge.emulator import _Capture, _lines
+from firmware_bridge.firmware_build import FirmwareError, default_build_dir
+from firmware_bridge.paced_link import PacedLink
+from firmware_bridge.plant_link import PlantSide
+from firmware_bridge.pty_link import PtyLink
+from firmware_bridge.qemu_board import QemuError, build_or_find, run_qemu_board
+from fcstack.cli import UsageError
+from fcstack.link.errors import LinkError
+from fcstack.params import load_scenario, load_vehicle
+from fcstack.runtime.flight import open_flight_log, report
+
+
+def cmd_board_qemu(args) -> int:
+    if not args.qemu:
+        raise UsageError("--firmware needs --qemu")
+    if args.signing_key:
+        raise UsageError("--signing-key: the board firmware does not implement MAVLink signing; use --pty for "
+                         "signed flights")
+    vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
+    try:
+        elf = build_or_find(args.firmware, default_build_dir())
+    except FirmwareError as e:
+        raise UsageError(str(e)) from None
+    down, up = _lines(args, paced=True)
+    try:
+        wire = PtyLink()
+    except LinkError as e:
+        raise UsageError(str(e)) from None
+    device = wire.device
+    link = PacedLink(wire, down, up, args.baud, stall_every_s=args.stall_every if args.stall_ms > 0 else None)
+    capture = writer = rec = None
+    try:
+        capture = _Capture(args.capture_rx, time.monotonic()) if args.capture_rx else None
+        writer = open_flight_log(args, "board", {"board": "qemu", "firmware": str(elf), "scenario": scenario.name,
+                                                 "lockstep": args.lockstep, "device": device, "baud": args.baud,
+                                                 "bit_error_rate": args.bit_error_rate, "drop_rate": args.drop_rate,
+                                                 "stall_ms": args.stall_ms, "seed": args.seed},
+                                 {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text},
+                                 args.lockstep)
+        if writer is not None:
+            from fcstack.runtime.record import Recorder
+
+            rec = Recorder(writer, args.lockstep)
+
+        def raw_tap(direction: str, now_s: float, data: bytes) -> None:
+            if rec is not None:
+                rec.raw(direction, now_s, data)
+            if capture is not None and direction == "rx":
+                capture.rx(now_s, data)
+
+        def on_ready() -> None:
+            if args.ready_file:
+                try:
+                    Path(args.ready_file).write_text(f"{device}\n")
+                except OSError as e:
+                    raise UsageError(f"--ready-file {args.ready_file}: {e.strerror or e}") from None
+            print(f"fcstack board: firmware {elf} on QEMU, scenario {scenario.name}, "
+                  f"{'lockstep' if args.lockstep else 'real time'}, {args.baud} baud on {device}; "
+                  f"connect with: fcstack fly --connect {device},{args.baud}", file=sys.stderr, flush=True)
+
+        plant = PlantSide(vehicle, scenario, args.lockstep, time.monotonic(), args.duration)
+        start_s = time.monotonic()
+        try:
+            summary = run_qemu_board(link, elf, plant, raw_tap if rec or capture else None, on_ready)
+        except QemuError as e:
+            raise UsageError(str(e)) from None
+        if rec is not None:
+            for e in summary["events"]:
+                rec.tap("event", start_s + e["t_wall_s"], e)
+    finally:
+        link.close()
+        if capture is not None:
+            capture.close()
+        if writer is not None:
+            with contextlib.suppress(Exception):
+                writer.close()
+    line = link.summary()
+    summary["device"] = device
+    summary["line"] = {k: v for k, v in line.items() if k not in ("down", "up")}
+    summary["line_down"] = line["down"]
+    summary["line_up"] = line["up"]
+    if writer is not None:
+        summary["log"] = str(writer.path)
+    return report(summary, args.json, "fcstack board --qemu summary")
