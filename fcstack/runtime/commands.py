@@ -65,6 +65,21 @@ def add_parsers(sub, add_config, add_log) -> None:
 
     add_board_parser(sub, add_config, add_log)
 
+    # --- fcstack firmware (the board firmware in C: firmware_bridge/firmware) ---
+    p = sub.add_parser("firmware", help="build the board firmware (C) for the Cortex-M4 or the host",
+                       description="Build the board side of the wire contract as firmware: the C board core "
+                       "with the MPS2 AN386 (Cortex-M4F) hardware layer for `fcstack board --qemu` or a real port, "
+                       "or with the host layer for tests. Prints flash and RAM use against the paper's board "
+                       "(2 MB flash, 260 KB RAM). Needs gcc-arm-none-eabi and libnewlib-arm-none-eabi.")
+    fsub = p.add_subparsers(dest="firmware_command", metavar="ACTION", required=True)
+    q = fsub.add_parser("build", help="cross-compile the firmware; print flash and RAM use",
+                        description="Generate the MAVLink C headers (mavgen, from the installed pymavlink) and "
+                        "compile the firmware; an unchanged build is reused.")
+    q.add_argument("--target", choices=("m4", "host"), default="m4",
+                   help="m4: Cortex-M4F for the MPS2 AN386 (default); host: the test build")
+    q.add_argument("--out", metavar="DIR", default="build/firmware", help="build folder (default: %(default)s)")
+    q.add_argument("--json", action="store_true", help="print the build report as one JSON object")
+
     p = sub.add_parser("log", help="inspect a flight log", description="Inspect an MCAP flight log.")
     lsub = p.add_subparsers(dest="log_command", metavar="ACTION", required=True)
     q = lsub.add_parser("info", help="duration, channels, counts, configuration, events, completeness",
@@ -108,6 +123,19 @@ def dispatch(args) -> int:
         from firmware_bridge.emulator import cmd_board
 
         return cmd_board(args)
+    if args.command == "firmware":
+        from fcstack.cli import UsageError, print_json
+        from firmware_bridge.firmware_build import FirmwareError, build_firmware
+
+        try:
+            built = build_firmware(args.target, args.out)
+        except FirmwareError as e:
+            raise UsageError(str(e)) from None
+        if args.json:
+            print_json(built.as_dict())
+        else:
+            print(built.summary())
+        return 0
     if args.command in ("log", "replay", "plot"):
         from fcstack.runtime import logcmds
 

@@ -141,10 +141,13 @@ static void on_motor_command(board_t *b, const mavlink_message_t *msg, uint32_t 
     default: k->reject_above_max++; return;
     }
     const uint64_t stamp = cmd.time_usec / 1000u;
-    if (!b->have_pending || (b->cfg.lockstep ? stamp != b->pending_ms : stamp > b->pending_ms)) {
+    /* Lockstep: only the first valid answer to the pending sample (a repeat that arrives before the
+       plant's next sample does is stale, as it would be after it). */
+    if (!b->have_pending || (b->cfg.lockstep ? stamp != b->pending_ms || b->answered : stamp > b->pending_ms)) {
         k->stale++;
         return;
     }
+    b->answered = true;
     b->last_cmd_ms = now_ms;
     b->last_progress_ms = now_ms;
     k->applied++;
@@ -248,6 +251,7 @@ void board_nav(board_t *b, const board_nav_t *nav, uint32_t now_ms)
     }
     b->pending = *nav;
     b->pending_tick = nav->tick;
+    b->answered = false;
     b->pending_ms = b->arm_stamp_ms + nav->tick * b->cfg.period_ms;
     b->have_pending = true;
     b->sent_pending_ms = now_ms;

@@ -77,6 +77,7 @@ typedef struct board {
     bool ended;               /* the plant ended the run: no more arming */
     bool have_pending;
     bool have_prearm;
+    bool answered;            /* lockstep: the pending sample's answer was applied */
     uint32_t arm_stamp_ms;    /* time_boot_ms of the first sample after the arm */
     uint32_t pending_ms;      /* stamp of the last sample sent */
     uint32_t pending_tick;
