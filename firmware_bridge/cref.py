@@ -67,7 +67,8 @@ def common_xml() -> Path:
     return path
 
 
-def _run(cmd: list[str], what: str) -> None:
+def run_step(cmd: list[str], what: str) -> str:
+    """Run a build step; its stdout, or a CrefError with the end of its output."""
     try:
         done = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     except (OSError, subprocess.TimeoutExpired) as exc:
@@ -75,6 +76,7 @@ def _run(cmd: list[str], what: str) -> None:
     if done.returncode != 0:
         detail = (done.stderr or done.stdout).strip().splitlines()[-12:]
         raise CrefError(f"{what} failed ({done.returncode}): " + " | ".join(detail))
+    return done.stdout
 
 
 def generate_headers(out_dir: Path) -> Path:
@@ -94,7 +96,7 @@ def generate_headers(out_dir: Path) -> Path:
         str(out_dir),
         str(xml),
     ]
-    _run(cmd, "mavgen")
+    run_step(cmd, "mavgen")
     stamp.write_text(key)
     return out_dir
 
@@ -133,7 +135,7 @@ def build_cref(tmpdir: Path | str) -> Path:
         "-o",
         str(binary),
     ]
-    _run(cmd, "building the board reference")
+    run_step(cmd, "building the board reference")
     return binary
 
 

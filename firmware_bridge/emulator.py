@@ -149,12 +149,6 @@ def cmd_board(args) -> int:
 
         rec = Recorder(writer, args.lockstep)
 
-    def raw_tap(direction: str, now_s: float, data: bytes) -> None:
-        if rec is not None:
-            rec.raw(direction, now_s, data)
-        if capture is not None and direction == "rx":
-            capture.rx(now_s, data)
-
     board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration,
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=rec.tap if rec else None)
     try:
@@ -166,7 +160,7 @@ def cmd_board(args) -> int:
         print(f"fcstack board: scenario {scenario.name}, {'lockstep' if args.lockstep else 'real time'}, "
               f"{args.baud} baud on {device}; connect with: fcstack fly --connect {device},{args.baud}",
               file=sys.stderr, flush=True)
-        run(link, board, raw_tap=raw_tap if rec is not None or capture is not None else None)
+        run(link, board, raw_tap=raw_tap(rec, capture))
     except KeyboardInterrupt:
         board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
@@ -184,7 +178,25 @@ def cmd_board(args) -> int:
             capture.close()
         if writer is not None:
             writer.close()
-    summary = board.summary()
+    return report(with_line(board.summary(), link, device, writer), args.json, "fcstack board summary")
+
+
+def raw_tap(rec, capture):
+    """The loop's raw-bytes tap into the flight log and the --capture-rx file (None: neither)."""
+    if rec is None and capture is None:
+        return None
+
+    def tap(direction: str, now_s: float, data: bytes) -> None:
+        if rec is not None:
+            rec.raw(direction, now_s, data)
+        if capture is not None and direction == "rx":
+            capture.rx(now_s, data)
+
+    return tap
+
+
+def with_line(summary: dict, link: PacedLink, device: str, writer) -> dict:
+    """``summary`` with the line's figures, the device and the log's path."""
     line = link.summary()
     summary["device"] = device
     summary["line"] = {k: v for k, v in line.items() if k not in ("down", "up")}
@@ -192,4 +204,4 @@ def cmd_board(args) -> int:
     summary["line_up"] = line["up"]
     if writer is not None:
         summary["log"] = str(writer.path)
-    return report(summary, args.json, "fcstack board summary")
+    return summary

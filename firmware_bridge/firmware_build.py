@@ -13,14 +13,13 @@ import hashlib
 import os
 import re
 import shutil
-import subprocess
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import pymavlink
 
-from firmware_bridge.cref import CFLAGS, CrefError, find_compiler, generate_headers
+from firmware_bridge.cref import CFLAGS, CrefError, find_compiler, generate_headers, run_step
 
 TARGETS = ("m4", "host")
 CORE = ("board.c", "board_rx.c", "hil.c")
@@ -81,13 +80,9 @@ def source_dir():
 
 def _run(cmd: list[str], what: str) -> str:
     try:
-        done = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise FirmwareError(f"{what} could not run: {exc}") from None
-    if done.returncode != 0:
-        detail = (done.stderr or done.stdout).strip().splitlines()[-12:]
-        raise FirmwareError(f"{what} failed ({done.returncode}): " + " | ".join(detail))
-    return done.stdout
+        return run_step(cmd, what)
+    except CrefError as exc:
+        raise FirmwareError(str(exc)) from None
 
 
 def arm_toolchain() -> tuple[str, str]:

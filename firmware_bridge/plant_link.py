@@ -32,7 +32,7 @@ STATUS_FIELDS = (
     "reject_negative", "reject_above_max", "commands_stale", "commands_while_disarmed", "wrong_source",
     "arm_refused", "watchdogs", "no_progress", "nav_dropped", "frames", "parse_errors", "ignored",
     "plant_bad_frames", "frame_cycles_n", "frame_cycles_max", "frame_cycles_mean", "cmd_cycles_n",
-    "cmd_cycles_max", "cmd_cycles_mean", "cycles_hz", "cycles_kind", "watchdog_after_ms", "last_why", "armed",
+    "cmd_cycles_max", "cmd_cycles_mean", "cycles_hz", "cycles_kind", "watchdog_after_ms", "watchdog_poll_gap_ms", "last_why", "armed",
 )
 _NAV = struct.Struct("<I13f")
 _ROTORS = struct.Struct("<4f")

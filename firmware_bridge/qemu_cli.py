@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from firmware_bridge.emulator import _Capture, _lines
+from firmware_bridge.emulator import _Capture, _lines, raw_tap, with_line
 from firmware_bridge.firmware_build import FirmwareError, default_build_dir
 from firmware_bridge.paced_link import PacedLink
 from firmware_bridge.plant_link import PlantSide
@@ -51,12 +51,6 @@ def cmd_board_qemu(args) -> int:
 
             rec = Recorder(writer, args.lockstep)
 
-        def raw_tap(direction: str, now_s: float, data: bytes) -> None:
-            if rec is not None:
-                rec.raw(direction, now_s, data)
-            if capture is not None and direction == "rx":
-                capture.rx(now_s, data)
-
         def on_ready() -> None:
             if args.ready_file:
                 try:
@@ -70,7 +64,7 @@ def cmd_board_qemu(args) -> int:
         plant = PlantSide(vehicle, scenario, args.lockstep, time.monotonic(), args.duration)
         start_s = time.monotonic()
         try:
-            summary = run_qemu_board(link, elf, plant, raw_tap if rec or capture else None, on_ready)
+            summary = run_qemu_board(link, elf, plant, raw_tap(rec, capture), on_ready)
         except QemuError as e:
             raise UsageError(str(e)) from None
         if rec is not None:
@@ -83,11 +77,4 @@ def cmd_board_qemu(args) -> int:
         if writer is not None:
             with contextlib.suppress(Exception):
                 writer.close()
-    line = link.summary()
-    summary["device"] = device
-    summary["line"] = {k: v for k, v in line.items() if k not in ("down", "up")}
-    summary["line_down"] = line["down"]
-    summary["line_up"] = line["up"]
-    if writer is not None:
-        summary["log"] = str(writer.path)
-    return report(summary, args.json, "fcstack board --qemu summary")
+    return report(with_line(summary, link, device, writer), args.json, "fcstack board --qemu summary")

@@ -281,6 +281,8 @@ void board_end(board_t *b, bool failed, uint32_t now_ms)
 
 void board_poll(board_t *b, uint32_t now_ms)
 {
+    const uint32_t gap_ms = now_ms - b->last_poll_ms;
+    b->last_poll_ms = now_ms;
     if ((int32_t)(now_ms - b->next_hb_ms) >= 0) {
         send_heartbeat(b);
         send_cycles(b, "rx_cyc", &b->frame_window, now_ms);
@@ -313,6 +315,7 @@ void board_poll(board_t *b, uint32_t now_ms)
     if (now_ms - b->last_cmd_ms >= BOARD_COMMAND_WATCHDOG_MS) {
         b->counters.watchdogs++;
         b->watchdog_after_ms = now_ms - b->last_cmd_ms;
+        b->watchdog_poll_gap_ms = gap_ms;
         send_text(b, WATCHDOG_TEXT);
         stop(b, HAL_WHY_WATCHDOG);
     }

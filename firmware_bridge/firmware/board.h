@@ -90,6 +90,8 @@ typedef struct board {
     uint32_t next_prearm_ms;
     board_nav_t prearm;       /* the sample streamed before the arm */
     uint32_t watchdog_after_ms; /* time from the last applied command to the watchdog, when it fired */
+    uint32_t watchdog_poll_gap_ms; /* ... and the time since the poll before (1 unless the CPU stalled) */
+    uint32_t last_poll_ms;
     uint8_t last_why;         /* hal_why_t of the last disarm */
     board_counters_t counters;
     /* Timing, in hal_cycles() counts: every byte's parse cost is summed into the frame it ends. */

@@ -89,7 +89,7 @@ void hal_report(const struct board *b)
         b->rx.counters.frames, b->rx.counters.parse_errors, b->rx.counters.ignored, plant_bad_frames,
         b->frame_cycles.n, b->frame_cycles.max, mean(&b->frame_cycles),
         b->cmd_cycles.n, b->cmd_cycles.max, mean(&b->cmd_cycles), hal_cycles_hz(), hal_cycles_kind(),
-        b->watchdog_after_ms, b->last_why, b->armed ? 1u : 0u,
+        b->watchdog_after_ms, b->watchdog_poll_gap_ms, b->last_why, b->armed ? 1u : 0u,
     };
     uint8_t p[sizeof words];
     uint8_t *q = p;

@@ -130,7 +130,7 @@ def test_the_firmware_watchdog_fires_as_the_python_board_does(fw_host):
     k = host.plant.status
     assert k["watchdogs"] == 1 and k["last_why"] == 3 and k["armed"] == 0
     # The last command reached the board at 999 ms or 1000 ms; 200 ms on, the motors stop.
-    assert k["watchdog_after_ms"] == c.COMMAND_WATCHDOG_MS
+    assert k["watchdog_after_ms"] == c.COMMAND_WATCHDOG_MS and k["watchdog_poll_gap_ms"] == 1
     stop = [m for _, m in host.plant.motor_log if not m.armed]
     assert stop and stop[0].why == "watchdog" and stop[0].omega_rad_s == (0.0,) * 4
     assert not host.plant.track or host.plant.failed
