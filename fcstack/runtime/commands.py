@@ -68,7 +68,7 @@ def add_parsers(sub, add_config, add_log) -> None:
     # --- fcstack firmware (the board firmware in C: firmware_bridge/firmware) ---
     p = sub.add_parser("firmware", help="build the board firmware (C) for the Cortex-M4 or the host",
                        description="Build the board side of the wire contract as firmware: the C board core "
-                       "with the MPS2 AN386 (Cortex-M4F) hardware layer for `fcstack board --qemu` or a real port, "
+                       "with the MPS2 AN386 (Cortex-M4F) hardware layer, which `fcstack board --qemu` boots, "
                        "or with the host layer for tests. Prints flash and RAM use against the paper's board "
                        "(2 MB flash, 260 KB RAM). Needs gcc-arm-none-eabi and libnewlib-arm-none-eabi.")
     fsub = p.add_subparsers(dest="firmware_command", metavar="ACTION", required=True)

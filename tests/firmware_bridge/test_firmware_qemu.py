@@ -74,6 +74,7 @@ def expected_lockstep_truth(duration_s: float) -> dict:
     return board.core.summary()["truth"]
 
 
+@pytest.mark.long
 def test_lockstep_case_b_through_the_emulated_cortex_m4(tmp_path, elf):
     duration = "20"
     with qemu_board(tmp_path, elf, "--lockstep", "--scenario", "case-b", "--duration", duration) as b:
