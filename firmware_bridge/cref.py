@@ -21,7 +21,7 @@ import pymavlink
 from firmware_bridge.contract import COMMAND_WATCHDOG_MS, DEFAULT_OMEGA_MAX_RAD_S
 
 SOURCES = ("board_rx.c", "harness.c")
-HEADERS = ("board_rx.h",)
+HEADERS = ("board_rx.h", "mavlink_port.h")
 BINARY_NAME = "board_rx_ref"
 # The generated headers trip -Wpedantic and -Waddress-of-packed-member; -isystem keeps the strict flags
 # for the board's own code only.

@@ -23,15 +23,15 @@ from firmware_bridge.cref import CFLAGS, CrefError, find_compiler, generate_head
 
 TARGETS = ("m4", "host")
 CORE = ("board.c", "board_rx.c", "hil.c")
-HEADERS = ("board.h", "board_rx.h", "hal.h", "hil.h")
+HEADERS = ("board.h", "board_rx.h", "hal.h", "hil.h", "mavlink_port.h")
 HOST = ("hal_host.c",)
 M4 = ("hal_mps2.c", "startup_m4.c")
 LINKER_SCRIPT = "mps2_an386.ld"
 ARM_GCC = "arm-none-eabi-gcc"
 ARM_SIZE = "arm-none-eabi-size"
 M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
-# One MAVLink channel (the companion's UART) and no signing code: the firmware does not sign yet.
-DEFINES = ("-DMAVLINK_COMM_NUM_BUFFERS=1", "-DMAVLINK_NO_SIGN_PACKET", "-DMAVLINK_NO_SIGNATURE_CHECK")
+# One MAVLink channel (the companion's UART); one signing stream (the companion's).
+DEFINES = ("-DMAVLINK_COMM_NUM_BUFFERS=1", "-DMAVLINK_MAX_SIGNING_STREAMS=4")
 # The paper's board: a 180 MHz Cortex-M4 with 2 MB of flash and 260 KB of RAM (mps2_an386.ld holds the
 # linker to these too).
 FLASH_LIMIT_BYTES = 2 * 1024 * 1024

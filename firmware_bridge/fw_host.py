@@ -12,7 +12,7 @@ import subprocess
 from pathlib import Path
 
 from firmware_bridge.firmware_build import FirmwareError
-from firmware_bridge.plant_link import PlantSide
+from firmware_bridge.plant_link import NAV, PlantSide
 
 
 class HostFirmware:
@@ -63,8 +63,10 @@ class HostBoard:
 
     def __init__(self, firmware: HostFirmware, plant: PlantSide) -> None:
         self.fw, self.plant = firmware, plant
-        # The plant's CONFIG first, as the emulated board gets it before it starts.
-        self.fw.step(0, plant=self.plant.outbox.pop(0))
+        # The plant's CONFIG (and SIGNING) first, as the emulated board gets them before it starts.
+        first = [f for f in self.plant.outbox if f[2] != NAV]
+        self.plant.outbox[:] = [f for f in self.plant.outbox if f[2] == NAV]
+        self.fw.step(0, plant=b"".join(first))
 
     @property
     def done(self) -> bool:

@@ -23,8 +23,9 @@ from fcstack.trajectory import make_reference
 from sitl.world import World
 
 SYNC = b"\xa5\x5a"
-CONFIG, NAV, END, MOTOR, STATUS = 0x01, 0x02, 0x03, 0x81, 0x82
+CONFIG, NAV, END, SIGNING, MOTOR, STATUS = 0x01, 0x02, 0x03, 0x04, 0x81, 0x82
 TICK_NONE = 0xFFFFFFFF
+_EPOCH_2015_UNIX_S = 1420070400
 WHY = ("command", "arm", "disarm", "watchdog", "no_progress", "end")
 # hil.c's hal_report, in order.
 STATUS_FIELDS = (
@@ -59,6 +60,13 @@ def config_frame(lockstep: bool, period_ms: int, omega_max_rad_s: float) -> byte
 def nav_frame(tick: int, q, omega, pos, vel, rotors=None) -> bytes:
     payload = _NAV.pack(tick, *q, *omega, *pos, *vel)
     return frame(NAV, payload if rotors is None else payload + _ROTORS.pack(*rotors))
+
+
+def signing_frame(key: bytes, now_10us: int) -> bytes:
+    """Turn on the firmware's MAVLink signing; ``now_10us``: the signing clock (10 us units since 2015)."""
+    if len(key) != 32:
+        raise PlantLinkError(f"signing key must be 32 bytes, got {len(key)}")
+    return frame(SIGNING, key + struct.pack("<Q", now_10us))
 
 
 def end_frame(failed: bool) -> bytes:
@@ -126,7 +134,9 @@ class PlantSide:
     """The world behind the firmware. ``outbox``: frames for the firmware; ``done`` once the run is over."""
 
     def __init__(self, vehicle: Vehicle, scenario: Scenario, lockstep: bool, now_s: float,
-                 duration_s: float | None = None) -> None:
+                 duration_s: float | None = None, signing_key: bytes | None = None,
+                 unix_time_s: float = 0.0) -> None:
+        """``signing_key``: turn on the firmware's signing, its clock set to ``unix_time_s`` (Unix time now)."""
         self.scenario, self.lockstep = scenario, lockstep
         self.world = World(vehicle, scenario)
         # Read from a copy: reading the sensor steps its noise (as BoardCore does).
@@ -142,6 +152,8 @@ class PlantSide:
         pos, vel, q, w = self._prearm
         self.outbox: list[bytes] = [config_frame(lockstep, self.period_ms, self.omega_max),
                                     nav_frame(TICK_NONE, q, w, pos, vel, x0[13:17])]
+        if signing_key is not None:  # the board's clock for signing, as GPS time would give it
+            self.outbox.insert(1, signing_frame(signing_key, int((unix_time_s - _EPOCH_2015_UNIX_S) * 1e5)))
         self.reader = FrameReader()
         self.stats = PlantStats()
         self.status: dict[str, int] = {}

@@ -279,10 +279,30 @@ void board_end(board_t *b, bool failed, uint32_t now_ms)
 
 /* --- time -------------------------------------------------------------------------------------- */
 
+void board_set_signing(board_t *b, const uint8_t key[32], uint64_t now_10us, uint32_t now_ms)
+{
+    memcpy(b->signing.secret_key, key, sizeof b->signing.secret_key);
+    b->signing.link_id = 0;
+    b->signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    b->signing.accept_unsigned_callback = NULL;
+    b->signing_base = now_10us - (uint64_t)now_ms * 100u;
+    b->signing.timestamp = now_10us;
+    mavlink_status_t *status = mavlink_get_channel_status(b->rx.chan);
+    status->signing = &b->signing;
+    status->signing_streams = &b->signing_streams;
+}
+
 void board_poll(board_t *b, uint32_t now_ms)
 {
     const uint32_t gap_ms = now_ms - b->last_poll_ms;
     b->last_poll_ms = now_ms;
+    if (b->signing_base != 0u) {
+        /* Signing time follows the clock (the library only counts it up per frame sent). */
+        const uint64_t now_10us = b->signing_base + (uint64_t)now_ms * 100u;
+        if (now_10us > b->signing.timestamp) {
+            b->signing.timestamp = now_10us;
+        }
+    }
     if ((int32_t)(now_ms - b->next_hb_ms) >= 0) {
         send_heartbeat(b);
         send_cycles(b, "rx_cyc", &b->frame_window, now_ms);

@@ -99,6 +99,11 @@ typedef struct board {
     bool frame_done;
     board_cycles_t frame_cycles, frame_window;
     board_cycles_t cmd_cycles, cmd_window;
+    /* MAVLink 2 signing (off until board_set_signing): every frame sent is signed, and frames that are
+       unsigned, wrongly signed or replayed fail in the parser (counted as parse errors). */
+    mavlink_signing_t signing;
+    mavlink_signing_streams_t signing_streams;
+    uint64_t signing_base;    /* signing time at boot, 10 us units since 2015-01-01 */
 } board_t;
 
 void board_init(board_t *b, const board_config_t *cfg);
@@ -112,6 +117,10 @@ void board_nav(board_t *b, const board_nav_t *nav, uint32_t now_ms);
 
 /* The plant (or the vehicle's power) ended the run: stop and disarm. */
 void board_end(board_t *b, bool failed, uint32_t now_ms);
+
+/* Turn on MAVLink 2 signing with a 32-byte key; now_10us: the time (10 us units since 2015-01-01, from
+   GPS, a real-time clock or the plant) at now_ms, so that the first timestamps are accepted. */
+void board_set_signing(board_t *b, const uint8_t key[32], uint64_t now_10us, uint32_t now_ms);
 
 /* Heartbeats, watchdogs, lockstep re-sends, reports: call at least once per millisecond. */
 void board_poll(board_t *b, uint32_t now_ms);

@@ -6,6 +6,9 @@
 #include <math.h>
 #include <string.h>
 
+mavlink_status_t m_mavlink_status[MAVLINK_COMM_NUM_BUFFERS];
+mavlink_message_t m_mavlink_buffer[MAVLINK_COMM_NUM_BUFFERS];
+
 #ifndef BOARD_RX_SYSID
 #define BOARD_RX_SYSID 1u
 #endif

@@ -9,7 +9,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include <common/mavlink.h>
+#include "mavlink_port.h"
 
 #ifndef BOARD_RX_COMMAND_WATCHDOG_MS
 #define BOARD_RX_COMMAND_WATCHDOG_MS 200u

@@ -122,6 +122,9 @@ static void on_plant_frame(const hil_rx_t *h, board_t *b, uint32_t now_ms)
         cfg.omega_max_rad_s = get_f32(p + 4);
         board_configure(b, &cfg);
         configured = true;
+    } else if (h->type == HIL_SIGNING && h->len == 40u) {
+        const uint64_t now_10us = (uint64_t)get_u32(p + 32) | (uint64_t)get_u32(p + 36) << 32;
+        board_set_signing(b, p, now_10us, now_ms);
     } else if (h->type == HIL_END && h->len == 1u) {
         board_end(b, p[0] != 0u, now_ms);
     } else {

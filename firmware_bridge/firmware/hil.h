@@ -10,6 +10,7 @@
  *                                 f32 pos_ned[3], f32 vel_ned[3], and at the RAW_RPM rate only
  *                                 f32 rotor_rad_s[4] (measured motor speeds)
  *                    0x03 END     u8 failed: the run is over, stop and disarm
+ *                    0x04 SIGNING u8 key[32], u64 time (10 us units since 2015-01-01): sign from now on
  *   board -> plant   0x81 MOTOR   u32 answers_tick, u8 armed, u8 why (hal_why_t), f32 omega_rad_s[4]
  *                    0x82 STATUS  u32 x HIL_STATUS_WORDS: the counters, in the order of hil.c's report
  *
@@ -28,6 +29,7 @@
 #define HIL_CONFIG 0x01u
 #define HIL_NAV 0x02u
 #define HIL_END 0x03u
+#define HIL_SIGNING 0x04u
 #define HIL_MOTOR 0x81u
 #define HIL_STATUS 0x82u
 

@@ -30,10 +30,10 @@ class PyBoard:
 
 
 def fly_in_process(board, lockstep: bool, duration_s: float, scenario, vehicle, inject=None, mute_from_ms=None,
-        drop_at_ms=(), max_ms=20000):
+                   drop_at_ms=(), max_ms=20000, codec=None):
     """Fly ``board`` with a companion on a 1 ms clock; the board's messages and the companion."""
     comp = Companion(TlcController(vehicle, load_gains(), scenario.control_hz, "position"),
-                     make_reference(scenario.trajectory), duration_s, 0.0, vehicle.omega_max_rad_s)
+                     make_reference(scenario.trajectory), duration_s, 0.0, vehicle.omega_max_rad_s, codec=codec)
     down = bytearray()
     to_board = b""
     for t_ms in range(max_ms):

@@ -9,6 +9,7 @@ timing reports), count the same rejections, and fly the plant along the same pat
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from fw_sim import PyBoard, fly_in_process, messages
@@ -19,6 +20,7 @@ from firmware_bridge.firmware_build import build_firmware
 from firmware_bridge.fw_host import HostBoard, HostFirmware
 from firmware_bridge.plant_link import PlantSide
 from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.link.signing import MavlinkSigning
 from fcstack.params import load_scenario, load_vehicle
 from fcstack.runtime.companion import Companion
 from sitl.board import BoardCore
@@ -161,3 +163,23 @@ def test_bad_arm_commands_are_refused(fw_host):
         (c.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_RESULT_DENIED),
         (mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_UNSUPPORTED)]
     assert host.plant.status["arm_refused"] == 1 and host.plant.status["armed"] == 0
+
+
+def test_a_signed_flight_and_an_unsigned_disarm_refused(fw_host):
+    key = bytes(range(32))
+    vehicle, scenario = load_vehicle(), load_scenario("hover")
+    plant = PlantSide(vehicle, scenario, True, 0.0, signing_key=key, unix_time_s=time.time())
+    stranger = MavlinkCodec(*COMPANION)  # the companion's identity, without the key
+    forged = {100: stranger.command_long_arm(False, *BOARD)}
+    with HostFirmware(fw_host) as fw:
+        host = HostBoard(fw, plant)
+        msgs, comp = fly_in_process(host, True, 1.0, scenario, vehicle, inject=lambda t: forged.get(t, b""),
+                                    codec=MavlinkCodec(*COMPANION, signing=MavlinkSigning(key), peer=BOARD))
+    # The companion verified every frame of the board (it flew), the board refused the unsigned disarm.
+    assert comp.exit_code == 0, comp.reason
+    assert comp.stats.samples == 251 and comp.codec.counters.signature_failures == 0
+    assert comp.codec.counters.unsigned_rejected == 0
+    k = plant.status
+    assert k["commands_applied"] == 251 and k["last_why"] == 2 and k["parse_errors"] >= 1
+    assert plant.world.t_s >= 1.0  # the forged disarm (about t = 0.1 s) did not end the flight
+    assert len(msgs["ATTITUDE_QUATERNION"]) >= 251
