@@ -130,10 +130,10 @@ class Relay:
     """Moves bytes between the line (companion), the firmware's UARTs and the plant until the run ends."""
 
     def __init__(self, link: PacedLink, board: EmulatedBoard, plant: PlantSide, raw_tap=None,
-                 clock=time.monotonic) -> None:
+                 clock=time.monotonic, signing=None) -> None:
         self.link, self.board, self.plant, self.raw_tap, self.clock = link, board, plant, raw_tap, clock
         # A reader of the firmware's own messages (DEBUG_VECT timing, STATUSTEXT) on their way out.
-        self.watch = MavlinkCodec(*COMPANION, peer=BOARD)
+        self.watch = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD)
         self.debug: dict[str, dict] = {}
         self.statustext: list[str] = []
         self.last_up_s: float | None = None  # when bytes from the companion last reached the firmware
@@ -219,16 +219,18 @@ def cycle_figures(status: dict, icount: bool) -> dict:
     return out
 
 
-def run_qemu_board(link: PacedLink, elf: Path | str, plant: PlantSide, raw_tap=None, on_ready=None) -> dict:
+def run_qemu_board(link: PacedLink, elf: Path | str, plant: PlantSide, raw_tap=None, on_ready=None,
+                   signing=None) -> dict:
     """Boot ``elf`` in QEMU, fly ``plant`` through it until the run ends; the run's summary.
 
-    ``on_ready()`` is called once the emulator is up (before any byte is relayed).
+    ``on_ready()`` is called once the emulator is up (before any byte is relayed). ``signing``: a
+    ``MavlinkSigning`` with the key ``plant`` gave the firmware, to read its signed messages.
     """
     icount = plant.lockstep and not os.environ.get("FCSTACK_NO_ICOUNT")
     with EmulatedBoard(elf, icount) as board:
         if on_ready is not None:
             on_ready()
-        relay = Relay(link, board, plant, raw_tap)
+        relay = Relay(link, board, plant, raw_tap, signing=signing)
         try:
             relay.run()
         except KeyboardInterrupt:

@@ -15,16 +15,16 @@ from firmware_bridge.pty_link import PtyLink
 from firmware_bridge.qemu_board import QemuError, build_or_find, run_qemu_board
 from fcstack.cli import UsageError
 from fcstack.link.errors import LinkError
+from fcstack.link.signing import load_key
 from fcstack.params import load_scenario, load_vehicle
-from fcstack.runtime.flight import open_flight_log, report
+from fcstack.runtime.flight import open_flight_log, report, signing_from_args
 
 
 def cmd_board_qemu(args) -> int:
     if not args.qemu:
         raise UsageError("--firmware needs --qemu")
-    if args.signing_key:
-        raise UsageError("--signing-key: the board firmware does not implement MAVLink signing; use --pty for "
-                         "signed flights")
+    signing = signing_from_args(args.signing_key)  # one-line error for a bad key file
+    key = load_key(args.signing_key) if signing is not None else None
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
     try:
         elf = build_or_find(args.firmware, default_build_dir())
@@ -61,10 +61,11 @@ def cmd_board_qemu(args) -> int:
                   f"{'lockstep' if args.lockstep else 'real time'}, {args.baud} baud on {device}; "
                   f"connect with: fcstack fly --connect {device},{args.baud}", file=sys.stderr, flush=True)
 
-        plant = PlantSide(vehicle, scenario, args.lockstep, time.monotonic(), args.duration)
+        plant = PlantSide(vehicle, scenario, args.lockstep, time.monotonic(), args.duration, signing_key=key,
+                          unix_time_s=time.time())
         start_s = time.monotonic()
         try:
-            summary = run_qemu_board(link, elf, plant, raw_tap(rec, capture), on_ready)
+            summary = run_qemu_board(link, elf, plant, raw_tap(rec, capture), on_ready, signing)
         except QemuError as e:
             raise UsageError(str(e)) from None
         if rec is not None:

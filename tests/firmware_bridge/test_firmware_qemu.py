@@ -199,3 +199,17 @@ def test_a_noisy_line_is_survived(tmp_path, elf):
     assert s["resends"] > 0  # and lockstep recovered the samples the companion lost
     assert not any(s["commands_rejected"].values()), s["commands_rejected"]
     assert_tracks(s["truth"])
+
+
+def test_a_signed_flight_through_the_emulated_board(tmp_path, elf):
+    key = tmp_path / "key"
+    key.write_bytes(bytes(range(100, 132)))
+    with qemu_board(tmp_path, elf, "--lockstep", "--scenario", "hover", "--duration", "1",
+                    "--signing-key", str(key)) as b:
+        f = fly(b.device, "--duration", "1", "--signing-key", str(key), timeout_s=300)
+        s = b.result(60)
+    assert f.rc == 0 and f.summary["ok"], f.stderr
+    link = f.summary["link"]
+    assert link["signature_failures"] == 0 and link["unsigned_rejected"] == 0 and link["frames_received"] > 500
+    assert s["ok"] and s["commands_applied"] == 251, s["reason"]
+    assert set(s["debug_vect"]) == {"rx_cyc", "cmd_cyc"}  # read with the key, on their way to the companion
