@@ -16,13 +16,16 @@ time of the emulation, not the work of a real part.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import math
 import os
 import select
 import shutil
 import socket
+import struct
 import subprocess
 import tempfile
+import termios
 import time
 from pathlib import Path
 
@@ -136,8 +139,15 @@ class Relay:
         self.watch = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD)
         self.debug: dict[str, dict] = {}
         self.statustext: list[str] = []
-        self.last_up_s: float | None = None  # when bytes from the companion last reached the firmware
+        self.last_up_s: float | None = None  # when QEMU had taken the companion's last bytes off the socket
         self.stop_s: float | None = None  # when the firmware's disarm reached the plant
+        self.up_unread = 0  # > 0 while QEMU's UART0 has not taken everything handed to its socket
+
+    def _up_backlog(self) -> int:
+        """What QEMU has not read yet from the companion's socket (the emulated UART is slow); 0 when
+        it has read everything (the kernel counts the queue's memory, not its bytes)."""
+        raw = fcntl.ioctl(self.board.companion.fileno(), termios.TIOCOUTQ, b"\0\0\0\0")
+        return struct.unpack("i", raw)[0]
 
     def _to_plant(self) -> None:
         if self.plant.outbox:
@@ -179,7 +189,9 @@ class Relay:
             self._to_plant()
             if plant.done and until_s == math.inf:
                 return
-            wake = min(due, link.next_due_s(now), until_s, now + 0.05)
+            # While QEMU still holds companion bytes, look often: when it has taken the last one is the
+            # moment the firmware got it (the watchdog's start, seen from here).
+            wake = min(due, link.next_due_s(now), until_s, now + (0.0005 if self.up_unread else 0.05))
             ready, _, _ = select.select(fds, [], [], max(0.0, wake - now))
             now = clock()
             if board.companion in ready:
@@ -189,9 +201,12 @@ class Relay:
             up = link.recv(0.0)
             if up:
                 board.companion.sendall(up)
-                self.last_up_s = now
                 if self.raw_tap is not None:
                     self.raw_tap("rx", now, up)
+            if up or self.up_unread:
+                self.up_unread = self._up_backlog()
+                if self.up_unread == 0:
+                    self.last_up_s = now
 
     def run(self) -> None:
         """Until the plant's run is over, then DRAIN_S more for the last messages each way."""

@@ -137,10 +137,11 @@ def test_a_killed_companion_stops_the_motors_within_200_ms_and_a_period(tmp_path
     assert c.COMMAND_WATCHDOG_MS <= after < c.COMMAND_WATCHDOG_MS + max(gap, 1)
     if gap <= 1:
         assert after <= c.COMMAND_WATCHDOG_MS + period_ms
-    # On the host's clock, from the last bytes handed to the emulated UART to the motors' stop frame:
-    # plus what the emulated UART still held (QEMU hands over about one byte per 50 us, so on a loaded
-    # machine the last command is read some ms after it was handed over) and such stalls.
-    assert c.COMMAND_WATCHDOG_MS - 5 <= s["stop_after_last_input_ms"] <= c.COMMAND_WATCHDOG_MS + period_ms + 150
+    # On the host's clock, from the moment QEMU's UART took the companion's last byte to the motors' stop
+    # frame (the last byte may belong to a heartbeat or a cut frame, up to a period after the last
+    # command; the margin is for the emulator's own delays on a loaded machine).
+    assert c.COMMAND_WATCHDOG_MS - period_ms - 1 <= s["stop_after_last_input_ms"]
+    assert s["stop_after_last_input_ms"] <= c.COMMAND_WATCHDOG_MS + period_ms + 60
     assert any(t.startswith("command watchdog") for t in s["statustext"])
     print(f"\nwatchdog: {after} ms on the firmware's clock (poll gap {gap} ms), "
           f"{s['stop_after_last_input_ms']:.1f} ms on the host's")
