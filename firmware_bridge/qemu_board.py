@@ -241,7 +241,7 @@ def run_qemu_board(link: PacedLink, elf: Path | str, plant: PlantSide, raw_tap=N
     ``on_ready()`` is called once the emulator is up (before any byte is relayed). ``signing``: a
     ``MavlinkSigning`` with the key ``plant`` gave the firmware, to read its signed messages.
     """
-    icount = plant.lockstep and not os.environ.get("FCSTACK_NO_ICOUNT")
+    icount = plant.lockstep
     with EmulatedBoard(elf, icount) as board:
         if on_ready is not None:
             on_ready()
