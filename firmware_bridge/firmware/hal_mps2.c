@@ -3,7 +3,7 @@
  * CMSDK APB UART0 (0x40004000) to the companion, UART1 (0x40005000) to the plant, both received
  * by interrupt into ring buffers and sent by polling; SysTick for the millisecond tick; the CMSDK
  * TIMER0 (0x40000000), free-running at the CPU clock, as the cycle counter, or the DWT cycle counter
- * when it counts (QEMU 7.2 does not emulate it: it reads 0).
+ * when it counts (QEMU 7.2 does not emulate it: it does not count).
  */
 #include <stdint.h>
 
