@@ -152,14 +152,7 @@ def cmd_board(args) -> int:
     board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration,
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=rec.tap if rec else None)
     try:
-        if args.ready_file:
-            try:
-                Path(args.ready_file).write_text(f"{device}\n")
-            except OSError as e:
-                raise UsageError(f"--ready-file {args.ready_file}: {e.strerror or e}") from None
-        print(f"fcstack board: scenario {scenario.name}, {'lockstep' if args.lockstep else 'real time'}, "
-              f"{args.baud} baud on {device}; connect with: fcstack fly --connect {device},{args.baud}",
-              file=sys.stderr, flush=True)
+        announce(args, device, f"scenario {scenario.name}")
         run(link, board, raw_tap=raw_tap(rec, capture))
     except KeyboardInterrupt:
         board.finish(time.monotonic(), True, "interrupted")
@@ -179,6 +172,17 @@ def cmd_board(args) -> int:
         if writer is not None:
             writer.close()
     return report(with_line(board.summary(), link, device, writer), args.json, "fcstack board summary")
+
+
+def announce(args, device: str, what: str) -> None:
+    """Write --ready-file and print how to connect, once the board serves ``device``."""
+    if args.ready_file:
+        try:
+            Path(args.ready_file).write_text(f"{device}\n")
+        except OSError as e:
+            raise UsageError(f"--ready-file {args.ready_file}: {e.strerror or e}") from None
+    print(f"fcstack board: {what}, {'lockstep' if args.lockstep else 'real time'}, {args.baud} baud on {device}; "
+          f"connect with: fcstack fly --connect {device},{args.baud}", file=sys.stderr, flush=True)
 
 
 def raw_tap(rec, capture):

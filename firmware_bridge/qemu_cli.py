@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import contextlib
-import sys
 import time
-from pathlib import Path
 
-from firmware_bridge.emulator import _Capture, _lines, raw_tap, with_line
+from firmware_bridge.emulator import _Capture, _lines, announce, raw_tap, with_line
 from firmware_bridge.firmware_build import FirmwareError, default_build_dir
 from firmware_bridge.paced_link import PacedLink
 from firmware_bridge.plant_link import PlantSide
@@ -52,14 +50,7 @@ def cmd_board_qemu(args) -> int:
             rec = Recorder(writer, args.lockstep)
 
         def on_ready() -> None:
-            if args.ready_file:
-                try:
-                    Path(args.ready_file).write_text(f"{device}\n")
-                except OSError as e:
-                    raise UsageError(f"--ready-file {args.ready_file}: {e.strerror or e}") from None
-            print(f"fcstack board: firmware {elf} on QEMU, scenario {scenario.name}, "
-                  f"{'lockstep' if args.lockstep else 'real time'}, {args.baud} baud on {device}; "
-                  f"connect with: fcstack fly --connect {device},{args.baud}", file=sys.stderr, flush=True)
+            announce(args, device, f"firmware {elf} on QEMU, scenario {scenario.name}")
 
         plant = PlantSide(vehicle, scenario, args.lockstep, time.monotonic(), args.duration, signing_key=key,
                           unix_time_s=time.time())
