@@ -138,6 +138,7 @@ class Relay:
         # A reader of the firmware's own messages (DEBUG_VECT timing, STATUSTEXT) on their way out.
         self.watch = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD)
         self.debug: dict[str, dict] = {}
+        self.clock_pairs: list[tuple[float, int]] = []  # (host time, firmware time in ms), once a second
         self.statustext: list[str] = []
         self.last_up_s: float | None = None  # when QEMU had taken the companion's last bytes off the socket
         self.stop_s: float | None = None  # when the firmware's disarm reached the plant
@@ -165,6 +166,8 @@ class Relay:
             kind = msg.get_type()
             if kind == "DEBUG_VECT":
                 self.debug[msg.name] = {"mean": msg.x, "max": msg.y, "n": msg.z}
+                if msg.name == "rx_cyc":
+                    self.clock_pairs.append((now, msg.time_usec // 1000))
             elif kind == "STATUSTEXT":
                 self.statustext.append(msg.text)
 
@@ -278,6 +281,11 @@ def run_qemu_board(link: PacedLink, elf: Path | str, plant: PlantSide, raw_tap=N
         "statustext": relay.statustext,
         "events": plant.stats.events,
     }
+    pairs = relay.clock_pairs
+    if len(pairs) >= 2 and pairs[-1][0] > pairs[0][0]:
+        # Firmware seconds per host second: below 1 when the host starves the emulated CPU (QEMU then
+        # loses SysTick interrupts, and the board's clock falls behind the wall).
+        summary["firmware_clock_rate"] = (pairs[-1][1] - pairs[0][1]) / 1000.0 / (pairs[-1][0] - pairs[0][0])
     if relay.stop_s is not None and relay.last_up_s is not None:
         summary["stop_after_last_input_ms"] = (relay.stop_s - relay.last_up_s) * 1e3
     truth = plant.truth()

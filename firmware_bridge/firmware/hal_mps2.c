@@ -1,9 +1,11 @@
 /*
  * Hardware layer for the Arm MPS2 AN386 (Cortex-M4 at 25 MHz), as QEMU's mps2-an386 emulates it:
  * CMSDK APB UART0 (0x40004000) to the companion, UART1 (0x40005000) to the plant, both received
- * by interrupt into ring buffers and sent by polling; SysTick for the millisecond tick; the CMSDK
- * TIMER0 (0x40000000), free-running at the CPU clock, as the cycle counter, or the DWT cycle counter
- * when it counts (QEMU 7.2 does not emulate it: it does not count).
+ * by interrupt into ring buffers and sent by polling. The CMSDK TIMER0 (0x40000000), free-running at
+ * the CPU clock, is the clock (milliseconds) and the cycle counter (the DWT cycle counter instead when
+ * it counts; QEMU 7.2 does not emulate it). The clock is read from the timer rather than counted in
+ * SysTick interrupts: an emulator starved by its host loses interrupts, never timer counts, so the
+ * 200 ms watchdog stays true to the wall. SysTick only wakes the main loop every millisecond.
  */
 #include <stdint.h>
 
@@ -45,7 +47,9 @@ typedef struct {
 } ring_t;
 
 static ring_t rx0, rx1;
-static volatile uint32_t ms_count;
+static uint32_t clock_last_raw; /* the main loop's clock state (hal_millis is not reentrant) */
+static uint32_t clock_rem_counts;
+static uint32_t clock_ms;
 static int use_dwt;
 static board_t board;
 static hil_rx_t plant_rx;
@@ -78,12 +82,23 @@ void Uart1Rx_Handler(void)
 
 void SysTick_Handler(void)
 {
-    ms_count++;
+    /* Nothing to do: the interrupt ends the main loop's WFI once a millisecond. */
 }
 
+static uint32_t timer_counts(void)
+{
+    return 0xFFFFFFFFu - TIMER0_VALUE; /* a free-running down counter at the CPU clock */
+}
+
+/* Call at least once per 171 s (the timer's wrap); the main loop calls it every millisecond. */
 uint32_t hal_millis(void)
 {
-    return ms_count;
+    const uint32_t raw = timer_counts();
+    clock_rem_counts += raw - clock_last_raw;
+    clock_last_raw = raw;
+    clock_ms += clock_rem_counts / CYCLES_PER_MS;
+    clock_rem_counts %= CYCLES_PER_MS;
+    return clock_ms;
 }
 
 uint32_t hal_cycles(void)
@@ -91,7 +106,7 @@ uint32_t hal_cycles(void)
     if (use_dwt) {
         return DWT_CYCCNT;
     }
-    return 0xFFFFFFFFu - TIMER0_VALUE; /* a free-running down counter at the CPU clock */
+    return timer_counts();
 }
 
 uint32_t hal_cycles_hz(void)
@@ -142,6 +157,7 @@ int main(void)
     TIMER0_RELOAD = 0xFFFFFFFFu;
     TIMER0_VALUE = 0xFFFFFFFFu;
     TIMER0_CTRL = 1u; /* enabled, no interrupt */
+    clock_last_raw = timer_counts();
     DEMCR |= 1u << 24;
     DWT_CTRL |= 1u;
     const uint32_t c0 = DWT_CYCCNT;
@@ -154,12 +170,12 @@ int main(void)
         uint8_t buf[64];
         uint32_t n;
         while ((n = ring_take(&rx0, buf, sizeof buf)) > 0) {
-            board_companion_bytes(&board, buf, n, ms_count);
+            board_companion_bytes(&board, buf, n, hal_millis());
         }
         while ((n = ring_take(&rx1, buf, sizeof buf)) > 0) {
-            hil_plant_bytes(&plant_rx, &board, buf, n, ms_count);
+            hil_plant_bytes(&plant_rx, &board, buf, n, hal_millis());
         }
-        const uint32_t now = ms_count;
+        const uint32_t now = hal_millis();
         if (now != polled && hil_configured()) {
             board_poll(&board, now);
             polled = now;
@@ -168,7 +184,7 @@ int main(void)
            should still end the WFI, but QEMU's M-profile model only wakes for an interrupt that could
            be taken, so the check runs unmasked: an interrupt between the check and the WFI costs at
            most one SysTick period (1 ms). */
-        if (rx0.tail == rx0.head && rx1.tail == rx1.head && (ms_count == polled || !hil_configured())) {
+        if (rx0.tail == rx0.head && rx1.tail == rx1.head && (hal_millis() == polled || !hil_configured())) {
             __asm volatile("wfi" ::: "memory");
         }
     }

@@ -18,7 +18,17 @@ from pathlib import Path
 import pytest
 from fw_sim import PyBoard, fly_in_process
 from pymavlink.dialects.v20 import common as mavlink
-from test_emulator_flights import ENV, REPO, Board, assert_tracks, fcstack, fly, start_fly, wait_for_stderr
+from test_emulator_flights import (
+    ENV,
+    REPO,
+    Board,
+    assert_tracks,
+    fcstack,
+    fly,
+    scenario_file,
+    start_fly,
+    wait_for_stderr,
+)
 
 from firmware_bridge import contract as c
 from firmware_bridge.firmware_build import APT_PACKAGES, build_firmware
@@ -110,13 +120,17 @@ def test_lockstep_case_b_through_the_emulated_cortex_m4(tmp_path, elf):
 
 
 def test_a_killed_companion_stops_the_motors_within_200_ms_and_a_period(tmp_path, elf):
-    # The companion keeps the 2 s navigation rule (--lockstep) so that a slow emulated UART on a busy
-    # machine cannot end the flight before the kill; the board runs in real time.
-    with qemu_board(tmp_path, elf, "--scenario", "hover", "--duration", "60") as b:
-        proc = start_fly(b.device, "--duration", "30", "--lockstep")
+    # 100 Hz: the emulated UARTs (one byte per QEMU main-loop turn) then keep up even on a busy machine.
+    # The companion keeps the 2 s navigation rule (--lockstep) so that a late sample cannot end the flight
+    # before the kill; the board runs in real time.
+    rate = 100
+    period_ms = 1000 // rate
+    scenario = scenario_file(tmp_path, rate, 60.0)
+    with qemu_board(tmp_path, elf, "--scenario", str(scenario)) as b:
+        proc = start_fly(b.device, "--duration", "30", "--lockstep", "--rate", str(rate))
         try:
             wait_for_stderr(proc, b"arming")
-            time.sleep(1.5)
+            time.sleep(2.5)
             assert proc.poll() is None
             proc.send_signal(signal.SIGKILL)
             proc.communicate(timeout=10)
@@ -129,8 +143,7 @@ def test_a_killed_companion_stops_the_motors_within_200_ms_and_a_period(tmp_path
     assert "watchdog" in s["reason"], s["reason"]
     st = s["firmware_status"]
     assert st["watchdogs"] == 1 and st["armed"] == 0 and st["last_why"] == 3
-    assert st["commands_applied"] > 50
-    period_ms = 1000 // 250
+    assert st["commands_applied"] > 100
     # On the firmware's clock: at 200 ms, never before, at the first poll after it (polls come every
     # millisecond, unless the host stalled the emulated CPU: the firmware reports the gap).
     after, gap = st["watchdog_after_ms"], st["watchdog_poll_gap_ms"]
@@ -139,12 +152,14 @@ def test_a_killed_companion_stops_the_motors_within_200_ms_and_a_period(tmp_path
         assert after <= c.COMMAND_WATCHDOG_MS + period_ms
     # On the host's clock, from the moment QEMU's UART took the companion's last byte to the motors' stop
     # frame (the last byte may belong to a heartbeat or a cut frame, up to a period after the last
-    # command; the margin is for the emulator's own delays on a loaded machine).
-    assert c.COMMAND_WATCHDOG_MS - period_ms - 1 <= s["stop_after_last_input_ms"]
-    assert s["stop_after_last_input_ms"] <= c.COMMAND_WATCHDOG_MS + period_ms + 60
+    # command). Never early; late only by the emulator: its clock falls behind the wall when the host
+    # starves it (measured over the run), plus a margin for its own delays.
+    rate_fw = min(1.0, s["firmware_clock_rate"])
+    host_ms = s["stop_after_last_input_ms"]
+    assert c.COMMAND_WATCHDOG_MS - period_ms - 1 <= host_ms <= (c.COMMAND_WATCHDOG_MS + period_ms) / rate_fw + 60
     assert any(t.startswith("command watchdog") for t in s["statustext"])
-    print(f"\nwatchdog: {after} ms on the firmware's clock (poll gap {gap} ms), "
-          f"{s['stop_after_last_input_ms']:.1f} ms on the host's")
+    print(f"\nwatchdog: {after} ms on the firmware's clock (poll gap {gap} ms), {host_ms:.1f} ms on the host's; "
+          f"the firmware's clock ran at {s['firmware_clock_rate']:.3f} s per host second")
 
 
 def _wait_for(link, codec: MavlinkCodec, want, timeout_s: float = 20.0):
