@@ -69,9 +69,18 @@ def test_log_commands_reject_a_file_that_is_not_mcap(tmp_path):
 
 
 def test_help_explains_every_command():
-    for cmd in ("case", "sitl", "fly", "demo", "bench", "replay", "plot", "board"):
+    for cmd in ("case", "sitl", "fly", "demo", "bench", "replay", "plot", "board", "firmware"):
         r = fcstack(cmd, "--help")
         assert r.returncode == 0 and "usage: fcstack" in r.stdout, cmd
+
+
+def test_board_firmware_options_are_one_line_errors(tmp_path):
+    elf = str(tmp_path / "missing.elf")
+    for args, why in ((("board", "--firmware", elf), "--firmware needs --qemu"),
+                      (("board", "--qemu", "--firmware", elf), "no such file")):
+        r = fcstack(*args, "--no-log")
+        assert r.returncode == 2 and why in r.stderr, (args, r.stderr)
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
 def test_case_a_writes_its_figures(tmp_path):
