@@ -135,7 +135,7 @@ def test_a_killed_companion_stops_the_motors_within_200_ms_and_a_period(tmp_path
         try:
             wait_for_stderr(proc, b"arming")
             time.sleep(2.5)
-            assert proc.poll() is None
+            assert proc.poll() is None, proc.communicate(timeout=10)[1].decode(errors="replace")[-2000:]
             proc.send_signal(signal.SIGKILL)
             proc.communicate(timeout=10)
         finally:
