@@ -1,4 +1,5 @@
-"""Build and drive the host-compiled C reference of the board's receive path (``firmware_bridge/c``).
+"""Build and drive the host-compiled C reference of the board's receive path: the firmware's own
+``firmware_bridge/firmware/board_rx.c`` behind a line-based harness (``harness.c``).
 
 The MAVLink C headers are generated on the spot by pymavlink's mavgen from the installed ``common.xml``,
 so the reference always matches the dialect the stack packs with; nothing generated is kept in the tree.
@@ -25,7 +26,7 @@ C_REASONS = {"mask": CommandRejection.BAD_ACTIVE_MASK, "nonfinite": CommandRejec
              "negative": CommandRejection.NEGATIVE, "above_max": CommandRejection.ABOVE_MAX}
 
 SOURCES = ("board_rx.c", "harness.c")
-HEADERS = ("board_rx.h",)
+HEADERS = ("board_rx.h", "mavlink_port.h")
 BINARY_NAME = "board_rx_ref"
 # The generated headers trip -Wpedantic and -Waddress-of-packed-member; -isystem keeps the strict flags
 # for the board's own code only.
@@ -71,7 +72,8 @@ def common_xml() -> Path:
     return path
 
 
-def _run(cmd: list[str], what: str) -> None:
+def run_step(cmd: list[str], what: str) -> str:
+    """Run a build step; its stdout, or a CrefError with the end of its output."""
     try:
         done = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     except (OSError, subprocess.TimeoutExpired) as exc:
@@ -79,6 +81,7 @@ def _run(cmd: list[str], what: str) -> None:
     if done.returncode != 0:
         detail = (done.stderr or done.stdout).strip().splitlines()[-12:]
         raise CrefError(f"{what} failed ({done.returncode}): " + " | ".join(detail))
+    return done.stdout
 
 
 def generate_headers(out_dir: Path) -> Path:
@@ -98,7 +101,7 @@ def generate_headers(out_dir: Path) -> Path:
         str(out_dir),
         str(xml),
     ]
-    _run(cmd, "mavgen")
+    run_step(cmd, "mavgen")
     stamp.write_text(key)
     return out_dir
 
@@ -122,7 +125,7 @@ def build_cref(tmpdir: Path | str) -> Path:
     include = generate_headers(tmpdir / "mavlink_c")
     src_dir = tmpdir / "src"
     src_dir.mkdir(exist_ok=True)
-    package_c = resources.files("firmware_bridge") / "c"
+    package_c = resources.files("firmware_bridge") / "firmware"
     for name in SOURCES + HEADERS:
         (src_dir / name).write_bytes((package_c / name).read_bytes())
     binary = tmpdir / BINARY_NAME
@@ -137,7 +140,7 @@ def build_cref(tmpdir: Path | str) -> Path:
         "-o",
         str(binary),
     ]
-    _run(cmd, "building the board reference")
+    run_step(cmd, "building the board reference")
     return binary
 
 

@@ -9,6 +9,7 @@ from fcstack.app.board import BoardOptions, run_board
 from fcstack.app.case import CaseOptions, run_case_command
 from fcstack.app.config import builtin_text
 from fcstack.app.demo import DemoOptions, run_demo
+from fcstack.app.firmware import FirmwareOptions, run_firmware_build
 from fcstack.app.fly import FlyOptions, run_fly
 from fcstack.app.gains import gains_check, report_dict
 from fcstack.app.logs import info, plot_log, replay_log
@@ -18,6 +19,7 @@ from fcstack.cli.output import format_case, format_summary, print_json
 from fcstack.control.analysis import format_report
 from fcstack.logs import format_info
 from fcstack.replay import format_replay
+from firmware_bridge.firmware_build import format_build
 
 
 def progress_to_stderr(command: str):
@@ -87,8 +89,17 @@ def cmd_board(args) -> int:
     summary = run_board(BoardOptions(args.port, args.baud, args.lockstep, args.duration, args.bit_error_rate,
                                      args.drop_rate, args.stall_ms, args.stall_every, args.seed, args.signing_key,
                                      args.ready_file, args.capture_rx, args.vehicle, args.scenario, args.log,
-                                     args.no_log, args.realtime_priority, args.cpu), progress_to_stderr("board"))
-    return report(summary, args.json, "fcstack board summary")
+                                     args.no_log, args.realtime_priority, args.cpu, args.qemu, args.firmware), progress_to_stderr("board"))
+    return report(summary, args.json, "fcstack board --qemu summary" if args.qemu else "fcstack board summary")
+
+
+def cmd_firmware(args) -> int:
+    built = run_firmware_build(FirmwareOptions(args.target, args.out))
+    if args.json:
+        print_json(built)
+    else:
+        print(format_build(built))
+    return 0
 
 
 def cmd_log(args) -> int:
@@ -143,4 +154,4 @@ def cmd_config(args) -> int:
 
 HANDLERS = {"case": cmd_case, "sitl": cmd_sitl, "fly": cmd_fly, "demo": cmd_demo, "board": cmd_board,
             "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench, "gains": cmd_gains,
-            "config": cmd_config, "campaign": cmd_campaign}
+            "config": cmd_config, "campaign": cmd_campaign, "firmware": cmd_firmware}

@@ -127,11 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
                        description="The bundled plant as a flight-controller board on a serial line: a new "
                        "pseudo-terminal (default) or a real port. Both directions go through a model of a UART "
                        "at the baud rate (bytes queue beyond baud/10 bytes per second) with optional bit errors, "
-                       "byte drops and stalls. Connect with `fcstack fly --connect DEVICE,BAUD`.")
+                       "byte drops and stalls. Connect with `fcstack fly --connect DEVICE,BAUD`. With --qemu the "
+                       "board is the firmware in C on an emulated Cortex-M4 (needs qemu-system-arm).")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--pty", action="store_true",
                        help="open a new pseudo-terminal and print its device path (the default)")
     where.add_argument("--port", metavar="DEVICE", help="serve a real serial port instead (the hardware paces)")
+    where.add_argument("--qemu", action="store_true",
+                       help="run the board firmware (C, Cortex-M4F) on QEMU's mps2-an386 instead of the Python "
+                       "board, with the plant on its second UART; the companion's pty as with --pty")
+    p.add_argument("--firmware", metavar="ELF", help="with --qemu: the firmware to boot (default: build it, as "
+                   "`fcstack firmware build` does, into a per-user cache)")
     p.add_argument("--baud", type=int, default=SERIAL_BAUD, help="line rate, 8N1 (default: %(default)s)")
     p.add_argument("--lockstep", action="store_true",
                    help="advance the physics only when the answer to each sample arrives")
@@ -155,6 +161,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_realtime(p)
     _add_log(p)
 
+    p = sub.add_parser("firmware", help="build the board firmware (C) for the Cortex-M4 or the host",
+                       description="Build the board side of the wire contract as firmware: the C board core "
+                       "with the MPS2 AN386 (Cortex-M4F) hardware layer, which `fcstack board --qemu` boots, "
+                       "or with the host layer for tests. Prints flash and RAM use against the paper's board "
+                       "(2 MB flash, 260 KB RAM). Needs gcc-arm-none-eabi and libnewlib-arm-none-eabi.")
+    fsub = p.add_subparsers(dest="firmware_command", metavar="ACTION", required=True)
+    q = fsub.add_parser("build", help="cross-compile the firmware; print flash and RAM use",
+                        description="Generate the MAVLink C headers (mavgen, from the installed pymavlink) and "
+                        "compile the firmware; an unchanged build is reused.")
+    q.add_argument("--target", choices=("m4", "host"), default="m4",
+                   help="m4: Cortex-M4F for the MPS2 AN386 (default); host: the test build")
+    q.add_argument("--out", metavar="DIR", default="build/firmware", help="build folder (default: %(default)s)")
+    q.add_argument("--json", action="store_true", help="print the build report as one JSON object")
 
     p = sub.add_parser("log", help="inspect a flight log", description="Inspect an MCAP flight log.")
     lsub = p.add_subparsers(dest="log_command", metavar="ACTION", required=True)

@@ -29,7 +29,8 @@ class SignatureVerdict(enum.Enum):
     REPLAYED = "replayed"
 
 
-def _unix_to_ticks(unix_s: float) -> int:
+def unix_to_ticks(unix_s: float) -> int:
+    """Unix time in seconds as a signing timestamp (10 us units since 2015-01-01)."""
     return int((unix_s - _EPOCH_2015_UNIX_S) * _TICKS_PER_S)
 
 
@@ -55,11 +56,11 @@ class MavlinkSigning:
         self._stream_ticks: dict[tuple[int, int, int], int] = {}
 
     def _now_ticks(self) -> int:
-        return max(self._tx_ticks, _unix_to_ticks(self._clock_s()))
+        return max(self._tx_ticks, unix_to_ticks(self._clock_s()))
 
     def sign(self, frame: bytes) -> bytes:
         """Append link id, timestamp and signature to a complete frame (signed flag already set, CRC done)."""
-        ticks = _unix_to_ticks(self._clock_s())
+        ticks = unix_to_ticks(self._clock_s())
         if ticks <= self._tx_ticks:
             ticks = self._tx_ticks + 1
         self._tx_ticks = ticks
