@@ -14,10 +14,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcap.exceptions import InvalidMagic, McapError
-from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata
+from google.protobuf.message import DecodeError
+from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from zstandard import ZstdError
 
+from fcstack.logs import proto
 from fcstack.logs.errors import LogError
 from fcstack.logs.schema import (
     FORMAT_NAME,
@@ -36,7 +38,7 @@ _DIRECTION_OF = {topic: d for d, topic in RAW_TOPICS.items()}
 @dataclass(frozen=True, slots=True)
 class LogRecord:
     log_time_ns: int
-    data: object  # the decoded JSON value (a dict for every fcstack topic)
+    data: object  # a dict for every fcstack topic (JSON or protobuf); a protobuf message on /foxglove/*
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,14 +124,17 @@ def _check_magic(path: Path, head: bytes) -> None:
 def _read_records(path: Path, f, wanted: frozenset[str] | None) -> FlightLog:
     log = FlightLog(path=path, complete=False, truncation="", metadata={}, attachments={})
     channels: dict[int, Channel] = {}
+    decoders = _Decoders()
     seen_header = False
     try:
         for record in StreamReader(f, validate_crcs=True).records:
             if isinstance(record, Message):
-                _add_message(log, channels, record, wanted)
+                _add_message(log, channels, record, wanted, decoders)
             elif isinstance(record, Channel):
                 channels[record.id] = record
                 log.channels[record.topic] = record.message_encoding
+            elif isinstance(record, Schema):
+                decoders.schemas[record.id] = record
             elif isinstance(record, Metadata):
                 log.metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Attachment):
@@ -160,7 +165,39 @@ def _why(exc: Exception) -> str:
     return f"{name}: {text}" if text else name
 
 
-def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted) -> None:
+class _Decoders:
+    """Protobuf message classes per schema, built from the file's own descriptors on first use."""
+
+    def __init__(self):
+        self.schemas: dict[int, Schema] = {}
+        self._by_channel: dict[int, type | None] = {}
+        self._classes: dict[bytes, dict[str, type]] = {}
+
+    def message_class(self, channel: Channel) -> type | None:
+        try:
+            return self._by_channel[channel.id]
+        except KeyError:
+            pass
+        cls = None
+        schema = self.schemas.get(channel.schema_id)
+        if schema is not None and schema.encoding == "protobuf":
+            classes = self._classes.get(schema.data)
+            if classes is None:
+                try:
+                    classes = proto.message_classes(bytes(schema.data))
+                except Exception:  # noqa: BLE001 (a damaged or hostile descriptor: its messages stay undecoded)
+                    classes = {}
+                self._classes[schema.data] = classes
+            cls = classes.get(schema.name)
+        self._by_channel[channel.id] = cls
+        return cls
+
+
+def _undecodable(data) -> dict:
+    return {"undecodable": bytes(data).hex()}
+
+
+def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted, decoders) -> None:
     channel = channels.get(message.channel_id)
     if channel is None:
         return  # a message before its channel record: not written by a valid MCAP writer
@@ -176,17 +213,38 @@ def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message,
     if wanted is not None and topic not in wanted:
         return
     direction = _DIRECTION_OF.get(topic)
-    if direction is not None:
-        log.raw[direction].append(RawFrame(message.log_time, direction, bytes(message.data)))
-        return
-    if channel.message_encoding == "json":
+    encoding = channel.message_encoding
+    if encoding == "json":
         try:
             data = json.loads(message.data)
         except ValueError:
-            data = {"undecodable": bytes(message.data).hex()}
+            data = _undecodable(message.data)
+    elif encoding == "protobuf":
+        cls = decoders.message_class(channel)
+        try:
+            if cls is None:
+                raise DecodeError("no protobuf schema for the channel")
+            data = cls.FromString(bytes(message.data))
+        except (DecodeError, ValueError, RecursionError):
+            if direction is not None:
+                return  # a damaged raw frame: counted, not passed on to a MAVLink parser as if intact
+            data = _undecodable(message.data)
+        else:
+            if direction is not None:
+                data = data.data
+            elif schema_package(channel, decoders) == proto.PACKAGE:
+                data = proto.to_dict(data)
     else:
-        data = bytes(message.data)
+        data = bytes(message.data)  # format 1 raw channels (mavlink2): the bytes themselves
+    if direction is not None:
+        log.raw[direction].append(RawFrame(message.log_time, direction, bytes(data)))
+        return
     log.messages.setdefault(topic, []).append(LogRecord(message.log_time, data))
+
+
+def schema_package(channel: Channel, decoders: _Decoders) -> str:
+    schema = decoders.schemas.get(channel.schema_id)
+    return schema.name.split(".", 1)[0] if schema is not None else ""
 
 
 def _check_ours(log: FlightLog) -> None:

@@ -4,18 +4,22 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 
 | topic | encoding | content |
 |---|---|---|
-| ``/nav`` | json | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s |
-| ``/reference`` | json | reference: pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n, ... (free object) |
-| ``/control`` | json | controller internals: a flat object of named numbers and number arrays |
-| ``/motor_cmd`` | json | time_boot_ms, omega_rad_s[4] (rad/s), saturated |
-| ``/motor_rpm`` | json | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |
+| ``/nav`` | protobuf ``fcstack.Nav`` | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s (double) |
+| ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n (double) |
+| ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only) |
+| ``/motor_cmd`` | protobuf ``fcstack.MotorCmd`` | time_boot_ms, omega_rad_s[4] (double), saturated |
+| ``/motor_rpm`` | protobuf ``fcstack.MotorRpm`` | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |
+| ``/truth`` | protobuf ``fcstack.Truth`` | the true plant state (float32), SITL logs |
 | ``/link`` | json | link counters (received, sent, dropped, rejected, ...): an object of numbers |
 | ``/events`` | json | kind (arm, disarm, watchdog, rejected, info, error), text, fields |
-| ``/mavlink/rx`` | mavlink2 | raw bytes received, one datagram or serial read chunk per message |
-| ``/mavlink/tx`` | mavlink2 | raw bytes sent, one datagram or serial write per message |
+| ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes received, one datagram or serial read chunk per message |
+| ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes sent, one datagram or serial write per message |
+| ``/foxglove/*`` | protobuf ``foxglove.*`` | FrameTransform, PoseInFrame, SceneUpdate, Log (see ``fcstack.logs.scene``) |
 
-JSON has no NaN or infinity: non-finite numbers are written as ``null``, so numeric fields allow null.
-Concatenating one raw channel's messages in log-time order gives the byte stream for any MAVLink parser.
+Log time is UTC (ns since the Unix epoch) in every mode; the simulated or board time is the
+``time_boot_ms`` (and ``t_s``) field. Format 1 logs (JSON high-rate channels, ``mavlink2`` raw
+channels, lockstep log time from 0) still read. JSON has no NaN: non-finite numbers there are ``null``.
+Concatenating one raw channel's payloads in log-time order gives the byte stream for any MAVLink parser.
 
 Metadata records (MCAP ``Metadata``, all values strings):
 
@@ -31,8 +35,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from fcstack.logs import proto, scene
+
 FORMAT_NAME = "fcstack-flight-log"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
 PROFILE = ""  # no registered MCAP profile covers JSON plus raw MAVLink channels
 
 META_FCSTACK = "fcstack"
@@ -40,8 +46,9 @@ META_VEHICLE = "vehicle"
 META_GAINS = "gains"
 META_SCENARIO = "scenario"
 
-TIME_BASE_LOCKSTEP = "lockstep: log time = navigation sample time"
-TIME_BASE_REAL_TIME = "real time: monotonic clock"
+TIME_BASE_LOCKSTEP = "lockstep: log time = UTC at the first sample + navigation sample time"
+TIME_BASE_REAL_TIME = "real time: UTC at the start + monotonic clock"
+OLD_TIME_BASES = ("lockstep: log time = navigation sample time", "real time: monotonic clock")  # format 1
 
 EVENT_KINDS = ("arm", "disarm", "watchdog", "rejected", "info", "error")
 
@@ -52,24 +59,32 @@ RAW_TOPICS = {"rx": "/mavlink/rx", "tx": "/mavlink/tx"}
 @dataclass(frozen=True, slots=True)
 class ChannelSpec:
     topic: str
-    message_encoding: str
-    schema_name: str  # "" for a schema-less channel
-    schema: dict | None
+    message_encoding: str  # json or protobuf
+    schema_name: str
+    schema: dict | None  # the JSON Schema of a json channel
     description: str
+    schema_data: bytes = b""  # the FileDescriptorSet of a protobuf channel
+
+    @property
+    def schema_encoding(self) -> str:
+        return "protobuf" if self.message_encoding == "protobuf" else "jsonschema"
 
     def schema_bytes(self) -> bytes:
+        if self.message_encoding == "protobuf":
+            return self.schema_data
         return b"" if self.schema is None else json.dumps(self.schema, indent=1).encode()
 
 
+def _proto(topic: str, message: str, description: str) -> ChannelSpec:
+    return ChannelSpec(topic, "protobuf", proto.full_name(message), None, description, proto.DESCRIPTOR_SET)
+
+
+def _foxglove(topic: str, cls, description: str) -> ChannelSpec:
+    schema = cls.get_schema()
+    return ChannelSpec(topic, schema.encoding, schema.name, None, description, bytes(schema.data))
+
+
 _NUMBER = {"type": ["number", "null"]}
-_INT = {"type": "integer"}
-
-
-def _vec(n: int, unit: str, nullable: bool = False) -> dict:
-    kind = ["array", "null"] if nullable else "array"
-    return {"type": kind, "items": _NUMBER, "minItems": n, "maxItems": n, "description": unit}
-
-
 def _object(title: str, properties: dict, required: list[str], additional: bool | dict = False) -> dict:
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -80,79 +95,6 @@ def _object(title: str, properties: dict, required: list[str], additional: bool 
         "additionalProperties": additional,
     }
 
-
-_NAV = _object(
-    "fcstack navigation sample",
-    {
-        "time_boot_ms": {**_INT, "description": "sample time, ms since board boot"},
-        "pos_ned_m": _vec(3, "position NED, m"),
-        "vel_ned_m_s": _vec(3, "velocity NED, m/s"),
-        "q_body_to_ned": _vec(4, "attitude quaternion w,x,y,z, body FRD to NED"),
-        "omega_body_rad_s": _vec(3, "body rates p,q,r, rad/s"),
-    },
-    ["time_boot_ms", "pos_ned_m", "vel_ned_m_s", "q_body_to_ned", "omega_body_rad_s"],
-)
-
-_SCALAR_OR_ARRAY = {"anyOf": [_NUMBER, {"type": "array", "items": _NUMBER}]}
-
-_REFERENCE = _object(
-    "fcstack trajectory reference",
-    {
-        "time_boot_ms": _INT,
-        "t_s": {**_NUMBER, "description": "trajectory time, s"},
-        "pos_ned_m": _vec(3, "reference position NED, m", nullable=True),
-        "vel_ned_m_s": _vec(3, "reference velocity NED, m/s", nullable=True),
-        "acc_ned_m_s2": _vec(3, "reference acceleration NED, m/s^2", nullable=True),
-        "yaw_rad": {**_NUMBER, "description": "reference heading, rad"},
-        "yaw_rate_rad_s": _NUMBER,
-        "euler_rad": _vec(3, "attitude reference roll, pitch, yaw, rad (attitude mode)", nullable=True),
-        "q_ref_to_ned": _vec(4, "reference attitude w,x,y,z", nullable=True),
-        "thrust_n": {**_NUMBER, "description": "reference collective thrust, N"},
-    },
-    [],
-    True,
-)
-
-_CONTROL = _object(
-    "fcstack controller internals",
-    {"time_boot_ms": _INT},
-    [],
-    _SCALAR_OR_ARRAY,
-)
-
-_MOTOR_CMD = _object(
-    "fcstack motor command",
-    {
-        "time_boot_ms": {**_INT, "description": "the navigation sample this command answers"},
-        "omega_rad_s": _vec(4, "commanded rotor speeds Omega_1..4, rad/s"),
-        "saturated": {"type": "boolean", "description": "some speed was limited to [0, omega_max]"},
-    },
-    ["time_boot_ms", "omega_rad_s", "saturated"],
-)
-
-_MOTOR_RPM = _object(
-    "fcstack measured motor speed",
-    {
-        "index": {"type": "integer", "minimum": 0, "maximum": 3},
-        "rpm": _NUMBER,
-        "omega_rad_s": _NUMBER,
-    },
-    ["index", "rpm", "omega_rad_s"],
-)
-
-_TRUTH = _object(
-    "fcstack true plant state (SITL only)",
-    {
-        "time_boot_ms": {**_INT, "description": "stamp of the sample sent for this state"},
-        "t_s": {**_NUMBER, "description": "simulated time since the arm, s"},
-        "pos_ned_m": _vec(3, "true position NED, m"),
-        "vel_ned_m_s": _vec(3, "true velocity NED, m/s"),
-        "q_body_to_ned": _vec(4, "true attitude w,x,y,z"),
-        "omega_body_rad_s": _vec(3, "true body rates, rad/s"),
-        "rotor_rad_s": _vec(4, "true rotor speeds Omega_1..4, rad/s"),
-    },
-    ["time_boot_ms", "t_s", "pos_ned_m", "vel_ned_m_s", "q_body_to_ned", "omega_body_rad_s", "rotor_rad_s"],
-)
 
 _LINK = _object("fcstack link counters", {}, [], {"type": ["number", "null"]})
 
@@ -167,17 +109,25 @@ _EVENTS = _object(
 )
 
 CHANNELS: tuple[ChannelSpec, ...] = (
-    ChannelSpec("/nav", "json", "fcstack.Nav", _NAV, "navigation sample as received"),
-    ChannelSpec("/reference", "json", "fcstack.Reference", _REFERENCE, "trajectory reference"),
-    ChannelSpec("/control", "json", "fcstack.Control", _CONTROL, "controller internals"),
-    ChannelSpec("/motor_cmd", "json", "fcstack.MotorCmd", _MOTOR_CMD, "commanded rotor speeds"),
-    ChannelSpec("/motor_rpm", "json", "fcstack.MotorRpm", _MOTOR_RPM, "measured rotor speed"),
-    ChannelSpec("/truth", "json", "fcstack.Truth", _TRUTH, "true plant state (SITL and board emulator)"),
+    _proto("/nav", "Nav", "navigation sample as received"),
+    _proto("/reference", "Reference", "trajectory reference"),
+    _proto("/control", "Control", "controller internals"),
+    _proto("/motor_cmd", "MotorCmd", "commanded rotor speeds"),
+    _proto("/motor_rpm", "MotorRpm", "measured rotor speed"),
+    _proto("/truth", "Truth", "true plant state (SITL and board emulator)"),
     ChannelSpec("/link", "json", "fcstack.Link", _LINK, "link counters"),
     ChannelSpec("/events", "json", "fcstack.Event", _EVENTS, "arm, disarm, watchdog, rejected, info, error"),
-    ChannelSpec(RAW_TOPICS["rx"], RAW_ENCODING, "", None, "raw MAVLink 2 bytes received"),
-    ChannelSpec(RAW_TOPICS["tx"], RAW_ENCODING, "", None, "raw MAVLink 2 bytes sent"),
+    _proto(RAW_TOPICS["rx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes received"),
+    _proto(RAW_TOPICS["tx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes sent"),
+    _foxglove(scene.TOPIC_TF, scene.TOPICS[scene.TOPIC_TF], "frames world->ned, ned->base_link, ned->reference"),
+    _foxglove(scene.TOPIC_POSE, scene.TOPICS[scene.TOPIC_POSE], "vehicle pose in ned (50 Hz)"),
+    _foxglove(scene.TOPIC_REFERENCE_POSE, scene.TOPICS[scene.TOPIC_REFERENCE_POSE], "reference pose in ned (50 Hz)"),
+    _foxglove(scene.TOPIC_SCENE, scene.TOPICS[scene.TOPIC_SCENE], "flown and reference paths, vehicle outline"),
+    _foxglove(scene.TOPIC_LOG, scene.TOPICS[scene.TOPIC_LOG], "events and board STATUSTEXT"),
 )
 
 CHANNEL_BY_TOPIC = {c.topic: c for c in CHANNELS}
 JSON_TOPICS = tuple(c.topic for c in CHANNELS if c.message_encoding == "json")
+PROTO_MESSAGES = {c.topic: c.schema_name.split(".", 1)[1] for c in CHANNELS
+                  if c.schema_data is proto.DESCRIPTOR_SET and c.topic not in RAW_TOPICS.values()}
+FOXGLOVE_TOPICS = tuple(scene.TOPICS)

@@ -28,7 +28,9 @@ from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.schema import CHANNELS, EVENT_KINDS, META_FCSTACK, PROFILE, RAW_TOPICS
+from fcstack.logs.proto import Encoder, mavlink_bytes
+from fcstack.logs.scene import FoxgloveScene
+from fcstack.logs.schema import CHANNELS, EVENT_KINDS, FOXGLOVE_TOPICS, META_FCSTACK, PROFILE, PROTO_MESSAGES, RAW_TOPICS
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
 
@@ -59,6 +61,7 @@ class FlightLogWriter:
     The time base ("lockstep: log time = navigation sample time" or "real time: monotonic clock", see
     ``schema.TIME_BASE_*``) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
     ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
+    ``foxglove=False`` leaves out the ``/foxglove/*`` channels derived from the flight's records.
     """
 
     def __init__(
@@ -74,6 +77,7 @@ class FlightLogWriter:
         flush_interval_s: float = 0.25,
         poll_s: float = 0.01,
         float_digits: int | None = None,
+        foxglove: bool = True,
     ) -> None:
         self.path = Path(path)
         records = stringify(metadata or {})
@@ -95,7 +99,10 @@ class FlightLogWriter:
                     self.path.unlink()
             raise LogError(f"cannot write log {self.path}: {exc.strerror or exc}") from None
 
-        self._codes = codes
+        self._codes = {t: c for t, c in codes.items() if t not in FOXGLOVE_TOPICS}  # written by the scene only
+        self._scene_codes = {t: codes[t] for t in FOXGLOVE_TOPICS}
+        self._scene = FoxgloveScene() if foxglove else None
+        self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events")} if foxglove else {}
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
@@ -131,16 +138,24 @@ class FlightLogWriter:
             self._mcap.add_attachment(created_ns, 0, name, media_type(name), data)
         self._topic_of: dict[int, str] = {}
         self._json: set[int] = set()
+        self._encoders: dict[int, Encoder] = {}
+        self._raw: set[int] = set()
         codes: dict[str, int] = {}
+        schema_ids: dict[str, int] = {}
         for spec in CHANNELS:
-            schema_id = 0
-            if spec.schema is not None:
-                schema_id = self._mcap.register_schema(spec.schema_name, "jsonschema", spec.schema_bytes())
+            schema_id = schema_ids.get(spec.schema_name)
+            if schema_id is None:
+                schema_id = self._mcap.register_schema(spec.schema_name, spec.schema_encoding, spec.schema_bytes())
+                schema_ids[spec.schema_name] = schema_id
             cid = self._mcap.register_channel(spec.topic, spec.message_encoding, schema_id)
             codes[spec.topic] = cid
             self._topic_of[cid] = spec.topic
             if spec.message_encoding == "json":
                 self._json.add(cid)
+            elif spec.topic in PROTO_MESSAGES:
+                self._encoders[cid] = Encoder(PROTO_MESSAGES[spec.topic])
+            elif spec.topic in RAW_TOPICS.values():
+                self._raw.add(cid)
         self._mcap.flush()  # a truncated file keeps its metadata and attachments
         return codes
 
@@ -268,8 +283,16 @@ class FlightLogWriter:
             if cid == self._events_id and type(obj) is tuple:
                 kind, text, fields = obj
                 obj = {"kind": kind, "text": text, "fields": fields}
-            data = to_json_bytes(obj, self._float_digits) if cid in self._json else _as_bytes(obj)
-        except (TypeError, ValueError, OverflowError, RecursionError) as exc:
+            encoder = self._encoders.get(cid)
+            if encoder is not None:
+                data = encoder.encode(obj)
+                if encoder.unknown:
+                    self._report_unknown(cid, encoder, when)
+            elif cid in self._json:
+                data = to_json_bytes(obj, self._float_digits)
+            else:
+                data = mavlink_bytes(_as_bytes(obj))
+        except (TypeError, ValueError, OverflowError, RecursionError, KeyError) as exc:
             self._encode_errors += 1
             if self._encode_errors <= _MAX_ERROR_EVENTS:
                 self._own_event(
@@ -280,6 +303,28 @@ class FlightLogWriter:
                 )
             return
         self._put(cid, log_time_ns, data)
+        topic = self._scene_of.get(cid)
+        if topic is not None:
+            self._add_scene(topic, log_time_ns, obj)
+
+    def _add_scene(self, topic: str, log_time_ns: int, obj) -> None:
+        try:
+            derived = self._scene.feed(topic, log_time_ns, obj)
+        except Exception as exc:  # noqa: BLE001 (derived view data: a failure costs it, never the flight's records)
+            self._encode_errors += 1
+            if self._encode_errors <= _MAX_ERROR_EVENTS:
+                self._own_event("error", f"cannot derive Foxglove messages from {topic}: {exc}", {"topic": topic},
+                                log_time_ns)
+            return
+        codes = self._scene_codes
+        for fox_topic, t, data in derived:
+            self._put(codes[fox_topic], t, data)
+
+    def _report_unknown(self, cid: int, encoder: Encoder, when: int) -> None:
+        names = sorted(encoder.unknown)
+        encoder.unknown.clear()
+        self._own_event("error", f"{self._topic_of[cid]}: keys not in the {encoder.name} schema were not logged: "
+                        + ", ".join(names), {"topic": self._topic_of[cid], "keys": names}, when)
 
     def _put(self, cid: int, log_time_ns: int, data: bytes) -> None:
         seq = self._sequence[cid]

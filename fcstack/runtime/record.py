@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shlex
 import sys
+import time
 import tomllib
 
 from fcstack import __version__
@@ -31,17 +32,29 @@ def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -
 
 
 class Recorder:
-    """Turns companion/board taps into log records. Log time: the sample's time in lockstep, else monotonic."""
+    """Turns companion/board taps into log records.
 
-    def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None):
-        self.w, self.lockstep, self.controller = writer, lockstep, controller
-        self.last_ns = 0
+    Log time is UTC in both modes, read once when the recorder starts: in lockstep that instant plus
+    the samples' time since the first sample (the log plays back at the simulated pace), in real time
+    plus the monotonic clock's advance (immune to clock steps during the flight). ``live``: an optional
+    second sink (``fcstack.runtime.live.LiveView``) given the same records.
+    """
+
+    def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None, live=None):
+        self.w, self.lockstep, self.controller, self.live = writer, lockstep, controller, live
+        self.start_ns = time.time_ns()
+        self._mono0 = time.monotonic()
+        self._stamp0: int | None = None
+        self.last_ns = self.start_ns
 
     def _t(self, now_s: float, stamp_ms: int | None = None) -> int:
-        if self.lockstep and stamp_ms is not None:
-            self.last_ns = stamp_ms * 1_000_000
-        elif not self.lockstep:
-            self.last_ns = int(now_s * 1e9)
+        if self.lockstep:
+            if stamp_ms is not None:
+                if self._stamp0 is None:
+                    self._stamp0 = stamp_ms
+                self.last_ns = max(self.last_ns, self.start_ns + (stamp_ms - self._stamp0) * 1_000_000)
+        else:
+            self.last_ns = self.start_ns + int((now_s - self._mono0) * 1e9)
         return self.last_ns
 
     def tap(self, kind: str, now_s: float, payload) -> None:
@@ -74,7 +87,7 @@ class Recorder:
             w.event(self._t(now_s), payload["kind"], payload["text"])
 
     def raw(self, direction: str, now_s: float, data: bytes) -> None:
-        self.w.write_raw(direction, self.last_ns if self.lockstep else int(now_s * 1e9), data)
+        self.w.write_raw(direction, self.last_ns if self.lockstep else self._t(now_s), data)
 
     def link(self, now_s: float, counters: dict) -> None:
         self.w.write("/link", self._t(now_s), counters)

@@ -1,0 +1,212 @@
+"""Protobuf messages of the high-rate channels: schemas built in code, written with struct, read with protobuf.
+
+The schemas (``fcstack.Nav``, ``fcstack.Reference``, ...) are proto2 messages whose fields have fixed
+sizes: ``fixed32`` stamps, ``double`` or ``float`` scalars, packed repeated ``double``/``float`` arrays of
+a fixed length, ``bool`` flags. Every message is then a fixed byte layout per set of present fields, so
+the writer packs it with one precompiled ``struct`` call (about 1 us, against 5 us for building a
+protobuf object and 13 us for JSON) and any protobuf reader (Foxglove, ``mcap-protobuf-support``, the
+``protobuf`` package used by ``fcstack.logs.reader``) decodes it. Each channel's schema record holds a
+serialized ``FileDescriptorSet``, as MCAP's protobuf profile asks.
+
+``double`` where replay needs the exact value (navigation samples, references, commanded speeds);
+``float`` (float32, 7 significant digits) where only plots and summaries look (controller internals,
+the true state, measured speeds).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+PACKAGE = "fcstack"
+FILE_NAME = "fcstack/log.proto"
+
+_F = descriptor_pb2.FieldDescriptorProto
+# kind -> (protobuf type, struct code, wire type of a scalar)
+_KINDS = {
+    "double": (_F.TYPE_DOUBLE, "d", 1),
+    "float": (_F.TYPE_FLOAT, "f", 5),
+    "fixed32": (_F.TYPE_FIXED32, "I", 5),
+    "bool": (_F.TYPE_BOOL, "?", 0),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Field:
+    name: str
+    kind: str  # double, float, fixed32, bool
+    count: int = 0  # 0: a scalar; n: a packed repeated field of exactly n values; ANY: of any length
+
+
+ANY = -1
+
+
+def _d(name: str, count: int = 0) -> Field:
+    return Field(name, "double", count)
+
+
+def _f(name: str, count: int = 0) -> Field:
+    return Field(name, "float", count)
+
+
+_STAMP = Field("time_boot_ms", "fixed32")
+
+MESSAGES: dict[str, tuple[Field, ...]] = {
+    "Nav": (_STAMP, _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("q_body_to_ned", 4), _d("omega_body_rad_s", 3)),
+    "Reference": (_STAMP, _d("t_s"), _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("yaw_rad"), _d("euler_rad", 3),
+                  _d("thrust_n")),
+    "Control": (_STAMP, _d("t_s"), _f("pos_err_m", 3), _f("pos_int_m_s", 3), _f("vel_nom_m_s", 3),
+                _f("vel_com_m_s", 3), _f("vel_err_m_s", 3), _f("vel_int_m", 3), _f("force_nom_n", 3),
+                _f("force_com_n", 3), _f("q_nom", 4), _f("q_com", 4), _f("thrust_com_n"), _f("att_err", ANY),
+                _f("att_int", ANY), _f("omega_nom_rad_s", 3), _f("omega_com_rad_s", 3), _f("omega_err_rad_s", 3),
+                _f("omega_int_rad", 3), _f("moment_nom_n_m", 3), _f("moment_com_n_m", 3),
+                _f("motor_cmd_rad_s", 4)),
+    "MotorCmd": (_STAMP, _d("omega_rad_s", 4), Field("saturated", "bool")),
+    "MotorRpm": (Field("index", "fixed32"), _f("rpm"), _f("omega_rad_s")),
+    "Truth": (_STAMP, _d("t_s"), _f("pos_ned_m", 3), _f("vel_ned_m_s", 3), _f("q_body_to_ned", 4),
+              _f("omega_body_rad_s", 3), _f("rotor_rad_s", 4)),
+}
+MAVLINK_MESSAGE = "MavlinkBytes"  # one field: bytes data = 1 (a datagram or a serial chunk)
+
+
+def _file_descriptor() -> descriptor_pb2.FileDescriptorProto:
+    fd = descriptor_pb2.FileDescriptorProto(name=FILE_NAME, package=PACKAGE, syntax="proto2")
+    for name, fields in MESSAGES.items():
+        msg = fd.message_type.add(name=name)
+        for number, f in enumerate(fields, start=1):
+            proto_type = _KINDS[f.kind][0]
+            fp = msg.field.add(name=f.name, number=number, type=proto_type,
+                               label=_F.LABEL_REPEATED if f.count else _F.LABEL_OPTIONAL)
+            if f.count:
+                fp.options.packed = True
+    raw = fd.message_type.add(name=MAVLINK_MESSAGE)
+    raw.field.add(name="data", number=1, type=_F.TYPE_BYTES, label=_F.LABEL_OPTIONAL)
+    return fd
+
+
+_FILE = _file_descriptor()
+DESCRIPTOR_SET = descriptor_pb2.FileDescriptorSet(file=[_FILE]).SerializeToString()
+
+
+def full_name(message: str) -> str:
+    return f"{PACKAGE}.{message}"
+
+
+def message_classes(schema_data: bytes) -> dict[str, type]:
+    """Message classes of a serialized FileDescriptorSet, by full name (for any protobuf channel)."""
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema_data)
+    pool = descriptor_pool.DescriptorPool()
+    for fd in fds.file:
+        pool.Add(fd)
+    out = {}
+    for fd in fds.file:
+        for msg in fd.message_type:
+            name = f"{fd.package}.{msg.name}" if fd.package else msg.name
+            out[name] = message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+    return out
+
+
+# -- writing ------------------------------------------------------------------------------------------
+
+
+class UnknownKeys(ValueError):
+    """A record had keys its schema does not know; the rest of it was encoded (see ``Encoder.unknown``)."""
+
+
+class Encoder:
+    """Packs a mapping (or an object with the schema's attributes) into one message's protobuf bytes.
+
+    Fields may be missing (proto2 optional) or None (left out, as JSON wrote null); the byte layout for
+    each set of present keys is built once and cached. Keys the schema does not know are skipped and
+    collected in ``unknown`` (the writer reports them once).
+    """
+
+    def __init__(self, message: str):
+        self.name = full_name(message)
+        self._fields = {f.name: (number, f) for number, f in enumerate(MESSAGES[message], start=1)}
+        self._order = tuple(self._fields)
+        self._any = frozenset(f.name for f in MESSAGES[message] if f.count == ANY)  # quaternion or Euler errors
+        self._plans: dict[tuple, tuple] = {}
+        self.unknown: set[str] = set()
+
+    def encode(self, obj) -> bytes:
+        if not isinstance(obj, dict):
+            obj = {k: getattr(obj, k) for k in self._order if hasattr(obj, k)}
+        present = tuple(k for k, v in obj.items() if v is not None)
+        key = present
+        if self._any:
+            key += tuple(len(obj[k]) for k in present if k in self._any)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan(present, obj)
+        packer, steps = plan
+        args = []
+        for tag, name, count in steps:
+            v = obj[name]
+            args.extend(tag)
+            if count:
+                if len(v) != count:
+                    raise ValueError(f"{self.name}.{name} needs {count} values, got {len(v)}")
+                args.extend(v)
+            else:
+                args.append(v)
+        try:
+            return packer.pack(*args)
+        except struct.error as exc:
+            raise ValueError(f"{self.name}: {exc}") from None
+
+    def _plan(self, present: tuple, obj) -> tuple:
+        fmt = ["<"]
+        steps = []
+        for name in present:
+            known = self._fields.get(name)
+            if known is None:
+                self.unknown.add(name)
+                continue
+            number, f = known
+            _, code, wire = _KINDS[f.kind]
+            count = len(obj[name]) if f.count == ANY else f.count
+            if f.count == ANY and not count:
+                continue  # an empty repeated field is an absent one
+            if count:
+                size = struct.calcsize("<" + code) * count
+                if size >= 0x80:
+                    raise ValueError(f"{self.name}.{name}: {count} values do not fit a one-byte length")
+                tag = (*_varint(number << 3 | 2), size)
+                fmt.append(f"{len(tag)}B{count}{code}")
+                steps.append((tag, name, count))
+            else:
+                tag = _varint(number << 3 | wire)
+                fmt.append(f"{len(tag)}B{code}")
+                steps.append((tag, name, 0))
+        return struct.Struct("".join(fmt)), tuple(steps)
+
+
+def _varint(n: int) -> tuple[int, ...]:
+    out = []
+    while n >= 0x80:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return tuple(out)
+
+
+def mavlink_bytes(data: bytes) -> bytes:
+    """``MavlinkBytes{data}``: field 1, length-delimited."""
+    return bytes((0x0A, *_varint(len(data)))) + data
+
+
+# -- reading ------------------------------------------------------------------------------------------
+
+
+def to_dict(message) -> dict:
+    """The present fields of a decoded message: scalars as Python numbers, repeated fields as lists."""
+    out = {}
+    for fd, value in message.ListFields():
+        if fd.is_repeated:
+            out[fd.name] = list(value)
+        else:
+            out[fd.name] = value
+    return out
