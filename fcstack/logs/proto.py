@@ -9,8 +9,9 @@ protobuf object and 13 us for JSON) and any protobuf reader (Foxglove, ``mcap-pr
 serialized ``FileDescriptorSet``, as MCAP's protobuf profile asks.
 
 ``double`` where replay needs the exact value (navigation samples, references, commanded speeds);
-``float`` (float32, 7 significant digits) where only plots and summaries look (controller internals,
-the true state, measured speeds).
+``float`` (float32) where only plots and summaries look (controller internals, the true state,
+measured speeds), and there cut to ``FLOAT_BITS`` mantissa bits (relative error below 2^-15, 4.5
+significant digits): the zeroed low bits compress away, which halves what those channels cost.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ FILE_NAME = "fcstack/log.proto"
 
 _F = descriptor_pb2.FieldDescriptorProto
 # kind -> (protobuf type, struct code, wire type of a scalar)
+FLOAT_BITS = 15  # of float32's 23 mantissa bits: the low byte is zeroed (truncation: |error| < 2^-15 relative)
+_FLOAT_MASK = (0xFFFFFFFF << (23 - FLOAT_BITS)) & 0xFFFFFFFF
 _KINDS = {
     "double": (_F.TYPE_DOUBLE, "d", 1),
     "float": (_F.TYPE_FLOAT, "f", 5),
@@ -141,7 +144,7 @@ class Encoder:
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = self._plan(present, obj)
-        packer, steps = plan
+        packer, steps, mask = plan
         args = []
         for tag, name, count in steps:
             v = obj[name]
@@ -153,13 +156,17 @@ class Encoder:
             else:
                 args.append(v)
         try:
-            return packer.pack(*args)
+            data = packer.pack(*args)
         except struct.error as exc:
             raise ValueError(f"{self.name}: {exc}") from None
+        if mask:
+            return (int.from_bytes(data, "little") & mask).to_bytes(len(data), "little")
+        return data
 
     def _plan(self, present: tuple, obj) -> tuple:
         fmt = ["<"]
         steps = []
+        float_at: list[tuple[int, int]] = []  # (byte offset, how many) of float32 values
         for name in present:
             known = self._fields.get(name)
             if known is None:
@@ -181,7 +188,18 @@ class Encoder:
                 tag = _varint(number << 3 | wire)
                 fmt.append(f"{len(tag)}B{code}")
                 steps.append((tag, name, 0))
-        return struct.Struct("".join(fmt)), tuple(steps)
+                count = 1
+            if code == "f":
+                float_at.append((struct.calcsize("".join(fmt)) - 4 * count, count))
+        mask = 0
+        if float_at:
+            packer = struct.Struct("".join(fmt))
+            mask = (1 << (8 * packer.size)) - 1
+            for offset, count in float_at:
+                for i in range(count):
+                    shift = 8 * (offset + 4 * i)
+                    mask &= ~((0xFFFFFFFF & ~_FLOAT_MASK) << shift)
+        return struct.Struct("".join(fmt)), tuple(steps), mask
 
 
 def _varint(n: int) -> tuple[int, ...]:

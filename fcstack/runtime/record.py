@@ -72,6 +72,7 @@ class Recorder:
             if self.controller is not None:
                 tel = self.controller.telemetry()
                 saturated = tel.pop("saturated")
+                del tel["motor_cmd_rad_s"], tel["t_s"]  # on /motor_cmd and /reference already
                 tel["time_boot_ms"] = s.time_boot_ms
                 w.write("/control", ns, tel)
             w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
