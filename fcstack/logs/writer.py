@@ -1,8 +1,11 @@
 """Flight log writer: the control loop enqueues, a background thread encodes and writes MCAP.
 
-The caller's ``write`` only appends a tuple to a deque (well under a microsecond); JSON encoding,
-compression and file I/O run on the writer thread. Objects handed to ``write`` are encoded later, so
-pass values that are not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
+The caller's ``write`` only appends a tuple to a deque (well under a microsecond); encoding (struct-
+packed protobuf, about 2 us a message), the Foxglove channels, compression and file I/O run on the
+writer thread. The MCAP container is written by ``foxglove-sdk``'s writer (Rust: about 1 us a message
+against 10 us for the pure-Python ``mcap`` writer, which matters because the writer thread shares the
+GIL with the control loop). Objects handed to ``write`` are encoded later, so pass values that are
+not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
 
 Crash safety: metadata and attachments are written and flushed before the first message, and complete
 chunks are flushed every ``flush_interval_s`` (0.25 s), so a killed process loses at most that much plus
@@ -21,9 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Self
 
-from mcap.writer import CompressionType, Writer
+import foxglove
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
-from fcstack import __version__
 from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
@@ -84,7 +87,7 @@ class FlightLogWriter:
         own = fcstack_record(records.pop(META_FCSTACK, {}), time_base, command_line)
         blobs = _attachment_bytes(attachments or {})
         try:
-            self._file = open(self.path, "wb" if overwrite else "xb")  # noqa: SIM115 (lives until close)
+            self._file = _File(open(self.path, "wb" if overwrite else "xb"))  # noqa: SIM115 (lives until close)
         except FileExistsError:
             raise LogError(f"{self.path}: file exists; a flight log is never overwritten") from None
         except OSError as exc:
@@ -92,7 +95,8 @@ class FlightLogWriter:
 
         try:
             codes = self._start(own, records, blobs)
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:  # the MCAP writer reports I/O errors as RuntimeError
+            exc = self._file.error or exc
             with contextlib.suppress(OSError):
                 self._file.close()
                 if not overwrite:
@@ -109,8 +113,9 @@ class FlightLogWriter:
         self._queue: deque = deque()
         self._limit = int(queue_limit)
         self._dropped = dict.fromkeys(codes.values(), 0)
-        self._sequence = dict.fromkeys(codes.values(), 0)
         self._written = 0
+        self._flushed = 0  # messages known to be in the file (written before the last good flush)
+        self._lost_buffered = 0
         self._encode_errors = 0
         self._last_time_ns = 0
         self._error = ""
@@ -128,26 +133,27 @@ class FlightLogWriter:
         self, own: dict[str, str], records: dict[str, dict[str, str]], blobs: dict[str, bytes]
     ) -> dict:
         """Header, metadata, attachments and channels, flushed before any message."""
-        self._mcap = Writer(self._file, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self._mcap.start(profile=PROFILE, library=f"fcstack {__version__}")
-        self._mcap.add_metadata(META_FCSTACK, own)
+        self.context = foxglove.Context()  # a live view may add a WebSocket server to it
+        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=_CHUNK_SIZE, profile=PROFILE)
+        self._mcap = foxglove.open_mcap(self._file, context=self.context, writer_options=options)
+        self._file.check()
+        self._mcap.write_metadata(META_FCSTACK, own)
         for name, record in records.items():
-            self._mcap.add_metadata(name, record)
+            self._mcap.write_metadata(name, record)
         created_ns = time.time_ns()
         for name, data in blobs.items():
-            self._mcap.add_attachment(created_ns, 0, name, media_type(name), data)
+            self._mcap.attach(log_time=created_ns, create_time=created_ns, name=name, media_type=media_type(name),
+                              data=data)
+        self._channels: list[foxglove.Channel] = []
         self._topic_of: dict[int, str] = {}
         self._json: set[int] = set()
         self._encoders: dict[int, Encoder] = {}
         self._raw: set[int] = set()
         codes: dict[str, int] = {}
-        schema_ids: dict[str, int] = {}
-        for spec in CHANNELS:
-            schema_id = schema_ids.get(spec.schema_name)
-            if schema_id is None:
-                schema_id = self._mcap.register_schema(spec.schema_name, spec.schema_encoding, spec.schema_bytes())
-                schema_ids[spec.schema_name] = schema_id
-            cid = self._mcap.register_channel(spec.topic, spec.message_encoding, schema_id)
+        for cid, spec in enumerate(CHANNELS):
+            schema = foxglove.Schema(name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_bytes())
+            self._channels.append(foxglove.Channel(spec.topic, message_encoding=spec.message_encoding, schema=schema,
+                                                   context=self.context))
             codes[spec.topic] = cid
             self._topic_of[cid] = spec.topic
             if spec.message_encoding == "json":
@@ -157,6 +163,7 @@ class FlightLogWriter:
             elif spec.topic in RAW_TOPICS.values():
                 self._raw.add(cid)
         self._mcap.flush()  # a truncated file keeps its metadata and attachments
+        self._file.check()
         return codes
 
     # -- caller side: cheap, no encoding, never blocks ------------------------------------------
@@ -224,7 +231,7 @@ class FlightLogWriter:
             self._stats = LogStats(
                 path=self.path,
                 messages=self._written,
-                dropped=sum(self._dropped.values()) + left,
+                dropped=sum(self._dropped.values()) + left + self._lost_buffered,
                 encode_errors=self._encode_errors,
                 size_bytes=size,
                 complete=not self._error,
@@ -247,17 +254,26 @@ class FlightLogWriter:
                 self._drain()
                 now = time.monotonic()
                 if now >= next_flush:
-                    time.sleep(0)  # the flush holds the GIL for about 1 ms: start it with a fresh slice
                     self._mcap.flush()
+                    self._file.check()
+                    self._flushed = self._written
                     next_flush = now + self._flush_interval_s
                 self._stop.wait(self._poll_s)
             self._drain()
             self._write_summary_event()
-            self._mcap.finish()
+            self._mcap.close()
+            self._file.check()
             self._file.close()
         except Exception as exc:  # noqa: BLE001 (disk full, file gone: report via error/close(), keep flying)
-            self._error = f"writing {self.path} failed: {type(exc).__name__}: {exc}"
+            exc = self._file.error or exc
+            self._error = f"writing {self.path} failed: {type(exc).__name__}: {exc.strerror or exc}" if isinstance(
+                exc, OSError) else f"writing {self.path} failed: {type(exc).__name__}: {exc}"
+            # What the MCAP writer buffered since its last good flush is lost with the file: count it so.
+            self._lost_buffered = self._written - self._flushed
+            self._written = self._flushed
             self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
+            with contextlib.suppress(Exception):
+                self._mcap.close()
             with contextlib.suppress(OSError, ValueError):
                 self._file.close()
 
@@ -327,9 +343,7 @@ class FlightLogWriter:
                         + ", ".join(names), {"topic": self._topic_of[cid], "keys": names}, when)
 
     def _put(self, cid: int, log_time_ns: int, data: bytes) -> None:
-        seq = self._sequence[cid]
-        self._sequence[cid] = (seq + 1) & 0xFFFFFFFF
-        self._mcap.add_message(cid, log_time_ns, data, log_time_ns, seq)
+        self._channels[cid].log(data, log_time=log_time_ns)
         self._written += 1
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
 
@@ -348,6 +362,42 @@ class FlightLogWriter:
                 text,
                 {"dropped": total, "dropped_by_topic": dropped, "encode_errors": self._encode_errors},
             )
+
+
+class _File:
+    """The log file as the MCAP writer sees it: the first I/O error is kept, since the writer only logs it."""
+
+    def __init__(self, f):
+        self._f = f
+        self.error: OSError | None = None
+
+    def _io(self, fn, *args):
+        if self.error is not None:
+            raise self.error
+        try:
+            return fn(*args)
+        except OSError as exc:
+            self.error = exc
+            raise
+
+    def write(self, data) -> int:
+        return self._io(self._f.write, data)
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._io(self._f.seek, offset, whence)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def flush(self) -> None:
+        self._io(self._f.flush)
+
+    def check(self) -> None:
+        if self.error is not None:
+            raise self.error
+
+    def close(self) -> None:
+        self._f.close()
 
 
 def _attachment_bytes(attachments: Mapping[str, bytes | str]) -> dict[str, bytes]:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from fcstack.logs import read_log
+from fcstack.logs import TIME_BASE_REAL_TIME, read_log
 
 REPO = Path(__file__).resolve().parents[2]
 RATE_HZ = 250
@@ -76,7 +76,7 @@ def test_sigkilled_writer_loses_at_most_the_last_second(tmp_path):
     assert log.complete is False and log.truncation
     assert log.metadata["vehicle"]["name"] == "crash-quad"
     assert log.attachments == {"scenario.toml": b"duration_s = 60\n"}
-    assert log.time_base == "real time: monotonic clock"
+    assert log.time_base == TIME_BASE_REAL_TIME
     assert log.events[0].data["kind"] == "arm"
 
     nav = log.topic("/nav")

@@ -69,10 +69,10 @@ def test_info_of_a_complete_flight(tmp_path):
     assert d["start_time_s"] == pytest.approx(5.0)
     assert d["time_base"] == TIME_BASE_LOCKSTEP
     assert d["command_line"] == "fcstack fly --scenario case-a"
-    assert d["version"] and d["format_version"] == "1" and d["extra"] == {"kind": "fly"}
-    assert d["channels"]["/nav"]["count"] == 501 and d["channels"]["/nav"]["encoding"] == "json"
+    assert d["version"] and d["format_version"] == "2" and d["extra"] == {"kind": "fly"}
+    assert d["channels"]["/nav"]["count"] == 501 and d["channels"]["/nav"]["encoding"] == "protobuf"
     assert d["channels"]["/motor_rpm"]["count"] == 101
-    assert d["channels"]["/mavlink/rx"] == {"count": 0, "encoding": "mavlink2", "rate_hz": None}
+    assert "/mavlink/rx" not in d["channels"]  # a channel is recorded with its first message
     assert d["channels"]["/nav"]["rate_hz"] == pytest.approx(250.0)
     assert d["channels"]["/motor_rpm"]["rate_hz"] == pytest.approx(50.0)
     assert d["channels"]["/events"]["rate_hz"] is None
@@ -137,8 +137,8 @@ def test_float_digits_shortens_numbers_and_keeps_float32_exact(tmp_path):
     value32 = float(np.float32(0.1))
     with FlightLogWriter(tmp_path / "r.mcap", time_base=TIME_BASE_LOCKSTEP, float_digits=9) as w:
         w.write(
-            "/control", 1, {"x": 0.12345678912345, "y32": value32, "n": float("nan"), "v": np.array([1 / 3])}
+            "/link", 1, {"x": 0.12345678912345, "y32": value32, "n": float("nan"), "v": np.array([1 / 3])}
         )
-    data = read_log(tmp_path / "r.mcap").topic("/control")[0].data
+    data = read_log(tmp_path / "r.mcap").topic("/link")[0].data
     assert data["x"] == 0.123456789 and data["n"] is None and data["v"] == [0.333333333]
     assert np.float32(data["y32"]) == np.float32(0.1)

@@ -15,7 +15,8 @@ from fcstack.logs import (
     params_metadata,
     read_log,
 )
-from fcstack.logs.schema import CHANNEL_BY_TOPIC, CHANNELS, EVENT_KINDS
+from fcstack.logs.proto import Encoder, message_classes
+from fcstack.logs.schema import CHANNEL_BY_TOPIC, CHANNELS, EVENT_KINDS, JSON_TOPICS, PROTO_MESSAGES
 from fcstack.types import NavSample
 
 VEHICLE = {
@@ -39,17 +40,20 @@ SAMPLES = {
         "omega_body_rad_s": [0.0, 1.0, 2.0],
     },
     "/reference": {
+        "time_boot_ms": 8,
+        "t_s": 0.008,
         "pos_ned_m": [0.0, 0.0, -10.0],
         "vel_ned_m_s": [1.0, 0.0, 0.0],
         "yaw_rad": 0.5,
-        "phase": "climb",
+        "thrust_n": 25.53,
     },
-    "/control": {"time_boot_ms": 8, "thrust_n": 25.5, "e_pos_ned_m": [0.1, 0.2, 0.3], "omega_cmd": [1.0] * 4},
+    # float32 channels keep 15 mantissa bits: these values are exact in them
+    "/control": {"time_boot_ms": 8, "thrust_com_n": 25.5, "pos_err_m": [0.125, 0.25, -0.5], "q_com": [1.0, 0.0, 0.0, 0.0]},
     "/motor_cmd": {"time_boot_ms": 8, "omega_rad_s": [500.0, 501.0, 502.0, 503.0], "saturated": True},
-    "/motor_rpm": {"index": 2, "rpm": 4774.6, "omega_rad_s": 500.0},
-    "/truth": {"time_boot_ms": 8, "t_s": 0.008, "pos_ned_m": [1.5, 2.5, -3.5], "vel_ned_m_s": [0.0, 0.1, 0.0],
+    "/motor_rpm": {"index": 2, "rpm": 4774.5, "omega_rad_s": 500.0},
+    "/truth": {"time_boot_ms": 8, "t_s": 0.008, "pos_ned_m": [1.5, 2.5, -3.5], "vel_ned_m_s": [0.0, 0.125, 0.0],
                "q_body_to_ned": [1.0, 0.0, 0.0, 0.0], "omega_body_rad_s": [0.0, 0.0, 0.0],
-               "rotor_rad_s": [492.6, 492.6, 492.6, 492.6]},
+               "rotor_rad_s": [492.5, 492.5, 492.5, 492.5]},
     "/link": {"rx_messages": 1200, "tx_messages": 600, "rejected": 0, "rtt_ms": 0.4},
 }
 RAW = {"rx": [b"\xfd\x1c\x00\x00\x01\x01\x01\x1f\x00\x00" + bytes(30), b"\xfd\x09"], "tx": [bytes(range(40))]}
@@ -82,7 +86,9 @@ def test_every_topic_round_trips(tmp_path):
     log = read_log(tmp_path / "a.mcap")
     assert log.complete and log.truncation == ""
     assert stats.complete and stats.dropped == 0 and stats.encode_errors == 0
-    assert stats.messages == 3 * (len(SAMPLES) + 2) + 1 + 1 + 1 + len(EVENT_KINDS)
+    own = {t: n for t, n in log.counts.items() if not t.startswith("/foxglove/")}
+    assert sum(own.values()) == 3 * (len(SAMPLES) + 2) + 1 + 1 + 1 + len(EVENT_KINDS)
+    assert stats.messages == sum(log.counts.values())
     for topic, obj in SAMPLES.items():
         got = log.topic(topic)
         assert [r.log_time_ns for r in got[:3]] == [4_000_000, 8_000_000, 12_000_000]
@@ -110,7 +116,7 @@ def test_metadata_and_attachments_read_back(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
     own = log.metadata["fcstack"]
-    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "1"
+    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "2"
     assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
     assert own["command_line"] == "fcstack fly x"
     assert own["version"]
@@ -132,26 +138,46 @@ def test_messages_sorted_by_log_time_even_if_written_out_of_order(tmp_path):
 def test_non_finite_and_numpy_values_are_written_as_strict_json(tmp_path):
     with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
         w.write(
-            "/control",
+            "/link",
             1,
             {"a": math.nan, "b": [1.0, math.inf], "c": np.array([1.5, np.nan]), "d": np.float32(2)},
         )
     log = read_log(tmp_path / "a.mcap")
-    assert log.topic("/control")[0].data == {"a": None, "b": [1.0, None], "c": [1.5, None], "d": 2.0}
+    assert log.topic("/link")[0].data == {"a": None, "b": [1.0, None], "c": [1.5, None], "d": 2.0}
+
+
+def test_protobuf_channels_keep_non_finite_values_and_take_numpy(tmp_path):
+    nav = {**SAMPLES["/nav"], "pos_ned_m": np.array([math.nan, math.inf, -1.0]), "time_boot_ms": np.uint32(9)}
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        w.write("/nav", 1, nav)
+    got = read_log(tmp_path / "a.mcap").topic("/nav")[0].data
+    assert math.isnan(got["pos_ned_m"][0]) and got["pos_ned_m"][1:] == [math.inf, -1.0] and got["time_boot_ms"] == 9
 
 
 def test_unencodable_message_is_reported_not_silently_lost(tmp_path):
     with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
-        w.write("/control", 5, {"x": object()})
+        w.write("/link", 5, {"x": object()})
         w.write("/nav", -1, SAMPLES["/nav"])
-        w.write("/control", 6, {"x": 1.0})
+        w.write("/nav", 6, {**SAMPLES["/nav"], "q_body_to_ned": [1.0, 0.0, 0.0]})
+        w.write("/link", 6, {"x": 1.0})
     stats = w.close()
-    assert stats.encode_errors == 2 and stats.dropped == 0
+    assert stats.encode_errors == 3 and stats.dropped == 0
     log = read_log(tmp_path / "a.mcap")
-    assert log.topic("/control")[0].data == {"x": 1.0}
+    assert log.topic("/link")[0].data == {"x": 1.0} and log.topic("/nav") == []
     errors = [e.data for e in log.events if e.data["kind"] == "error"]
-    assert "/control" in errors[0]["text"] and "/nav" in errors[1]["text"]
-    assert errors[-1]["fields"]["encode_errors"] == 2
+    assert "/link" in errors[0]["text"] and "/nav" in errors[1]["text"]
+    assert "fcstack.Nav.q_body_to_ned needs 4 values, got 3" in errors[2]["text"]
+    assert errors[-1]["fields"]["encode_errors"] == 3
+
+
+def test_keys_outside_the_schema_are_reported_once_and_the_rest_is_logged(tmp_path):
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for i in range(3):
+            w.write("/control", i, {"time_boot_ms": i, "thrust_com_n": 2.5, "new_gain": 1.0})
+    log = read_log(tmp_path / "a.mcap")
+    assert [r.data for r in log.topic("/control")] == [{"time_boot_ms": i, "thrust_com_n": 2.5} for i in range(3)]
+    errors = [e.data for e in log.events if e.data["kind"] == "error"]
+    assert len(errors) == 1 and errors[0]["fields"] == {"topic": "/control", "keys": ["new_gain"]}
 
 
 # A small JSON Schema checker for the keywords the log schemas use (no extra dependency).
@@ -221,35 +247,44 @@ def _violations(schema: dict, value, where: str = "$") -> list[str]:
 def test_every_message_written_matches_its_schema(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
-    assert set(log.messages) == {c.topic for c in CHANNELS if c.schema is not None}
-    for topic, records in log.messages.items():
+    assert set(log.messages) == {c.topic for c in CHANNELS if c.topic not in ("/mavlink/rx", "/mavlink/tx")}
+    for topic in JSON_TOPICS:
         schema = CHANNEL_BY_TOPIC[topic].schema
-        for r in records:
+        for r in log.topic(topic):
             assert _violations(schema, r.data) == [], topic
+    for topic in PROTO_MESSAGES:  # decoded by the schema in the file, field for field
+        assert [r.data for r in log.topic(topic)[:3]] == [SAMPLES[topic]] * 3, topic
 
 
 @pytest.mark.parametrize(
     ("topic", "bad"),
     [
         ("/nav", {**SAMPLES["/nav"], "q_body_to_ned": [1.0, 0.0, 0.0]}),
-        ("/motor_cmd", {"time_boot_ms": 1, "omega_rad_s": [1.0] * 4}),
-        ("/control", {"gain": "high"}),
-        ("/events", {"kind": "crash", "text": "", "fields": {}}),
-        ("/motor_rpm", {"index": 4, "rpm": 1.0, "omega_rad_s": 0.1}),
+        ("/motor_cmd", {"time_boot_ms": 1, "omega_rad_s": [1.0] * 5}),
+        ("/control", {"thrust_com_n": "high"}),
+        ("/motor_rpm", {"index": -1, "rpm": 1.0, "omega_rad_s": 0.1}),
+        ("/truth", {"pos_ned_m": 1.0}),
     ],
 )
-def test_schemas_reject_malformed_messages(topic, bad):
-    assert _violations(CHANNEL_BY_TOPIC[topic].schema, bad)
+def test_protobuf_encoders_reject_malformed_messages(topic, bad):
+    with pytest.raises((ValueError, TypeError)):
+        Encoder(PROTO_MESSAGES[topic]).encode(bad)
 
 
-def test_schemas_are_json_schema_documents():
+def test_json_schema_rejects_unknown_event_kinds():
+    assert _violations(CHANNEL_BY_TOPIC["/events"].schema, {"kind": "crash", "text": "", "fields": {}})
+
+
+def test_schemas_are_json_schemas_or_descriptor_sets_naming_their_message():
     for spec in CHANNELS:
-        if spec.schema is None:
-            assert spec.message_encoding == "mavlink2" and spec.schema_bytes() == b""
+        if spec.message_encoding == "json":
+            doc = json.loads(spec.schema_bytes())
+            assert doc["type"] == "object" and doc["$schema"].startswith("https://json-schema.org/")
+            assert spec.schema_encoding == "jsonschema" and spec.schema_name.startswith("fcstack.")
             continue
-        doc = json.loads(spec.schema_bytes())
-        assert doc["type"] == "object" and doc["$schema"].startswith("https://json-schema.org/")
-        assert spec.message_encoding == "json" and spec.schema_name.startswith("fcstack.")
+        assert spec.message_encoding == spec.schema_encoding == "protobuf"
+        assert spec.schema_name in message_classes(spec.schema_bytes())
+        assert spec.schema_name.startswith("fcstack." if not spec.topic.startswith("/foxglove/") else "foxglove.")
 
 
 def test_writer_refuses_bad_calls_with_log_errors(tmp_path):
@@ -304,13 +339,13 @@ def test_a_log_that_cannot_be_written_at_start_is_a_log_error():
         FlightLogWriter("/dev/full", time_base=TIME_BASE_LOCKSTEP, overwrite=True)
 
 
-def test_a_write_failure_mid_flight_is_reported_and_counted(tmp_path, monkeypatch):
+def test_a_write_failure_mid_flight_is_reported_and_counted(tmp_path):
     w = FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=30.0)
 
     def disk_full(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(w._mcap, "add_message", disk_full)
+    w._file._f.write = disk_full  # the disk fills up after the header
     for i in range(10):
         w.write("/link", i, {"i": i})
     stats = w.close()
@@ -329,18 +364,22 @@ def test_reading_selected_topics_still_counts_all(tmp_path):
     assert (part.start_ns, part.end_ns) == (full.start_ns, full.end_ns) == (1_000_000, 30_000_000)
 
 
-def test_a_complete_log_is_indexed_for_seeking_readers(tmp_path):
+def test_a_complete_log_is_indexed_for_seeking_readers_and_decodes_with_mcap_protobuf(tmp_path):
     from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
 
     _write_all(tmp_path / "a.mcap")
     with open(tmp_path / "a.mcap", "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         topics = {c.id: c.topic for c in summary.channels.values()}
         counts = {topics[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
         assert counts == read_log(tmp_path / "a.mcap").counts
-        assert {s.encoding for s in summary.schemas.values()} == {"jsonschema"}
-        nav = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=["/nav"])]
-        assert nav[0] == SAMPLES["/nav"] and len(nav) == 4
+        assert {s.encoding for s in summary.schemas.values()} == {"jsonschema", "protobuf"}
+        nav = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/nav"])]
+        assert list(nav[0].pos_ned_m) == SAMPLES["/nav"]["pos_ned_m"] and len(nav) == 4
+        assert nav[-1].time_boot_ms == 4 and list(nav[-1].omega_body_rad_s) == [0.01, -0.02, 0.03]
+        raw = [m.data for _, _, _, m in reader.iter_decoded_messages(topics=["/mavlink/tx"])]
+        assert raw == [RAW["tx"][0]] * 3
         assert {m.name for m in reader.iter_metadata()} == {"fcstack", "vehicle", "gains"}
         assert {a.name for a in reader.iter_attachments()} == set(ATTACHMENTS)

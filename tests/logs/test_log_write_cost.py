@@ -11,9 +11,8 @@ from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter, read_log
 from fcstack.types import NavSample
 
 NAV = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
-CONTROL = {f"k{i}": float(i) for i in range(30)} | {
-    "e_pos_ned_m": [0.1, 0.2, 0.3],
-    "q_err": [1.0, 0.0, 0.0, 0.0],
+CONTROL = {"time_boot_ms": 4, "thrust_com_n": 25.5, "q_com": [1.0, 0.0, 0.0, 0.0]} | {
+    k: [0.1, 0.2, 0.3] for k in ("pos_err_m", "vel_com_m_s", "force_com_n", "omega_com_rad_s", "moment_com_n_m")
 }
 FRAME = bytes(84)
 CALLS = 4_000
@@ -30,6 +29,8 @@ def test_every_enqueued_call_is_written(tmp_path):
     ):
         timeit.repeat(stmt, number=CALLS, repeat=3)
     stats = w.close()
-    assert stats.dropped == 0 and stats.messages == 4 * 3 * CALLS
+    assert stats.dropped == 0 and stats.encode_errors == 0
+    own = {t: n for t, n in read_log(tmp_path / "cost.mcap").counts.items() if not t.startswith("/foxglove/")}
+    assert sum(own.values()) == 4 * 3 * CALLS
     log = read_log(tmp_path / "cost.mcap")
     assert len(log.topic("/nav")) == 3 * CALLS and len(log.raw["rx"]) == 3 * CALLS
