@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from fcstack.logs.reader import FlightLog, read_log
 from fcstack.logs.schema import CHANNELS, META_FCSTACK, META_GAINS, META_SCENARIO, META_VEHICLE
 
+_YEAR_2000_NS = 946_684_800 * 1_000_000_000
 _OWN_KEYS = ("format", "format_version", "version", "time_base", "command_line", "created_utc")
 
 
@@ -38,6 +40,7 @@ def summarize(log: FlightLog) -> dict:
         "command_line": own.get("command_line", ""),
         "extra": {k: v for k, v in own.items() if k not in _OWN_KEYS},
         "start_time_s": start_ns / 1e9,
+        "start_utc": _utc(start_ns),
         "duration_s": (end_ns - start_ns) / 1e9,
         "channels": channels,
         "vehicle": dict(log.metadata.get(META_VEHICLE, {})),
@@ -49,6 +52,14 @@ def summarize(log: FlightLog) -> dict:
         "attachments": {name: len(data) for name, data in log.attachments.items()},
         "events": [_event(r.log_time_ns, r.data, start_ns) for r in log.events],
     }
+
+
+def _utc(log_ns: int) -> str:
+    """ISO 8601 UTC of a log time, or "" for a format 1 lockstep log whose log time starts at 0."""
+    if log_ns < _YEAR_2000_NS:
+        return ""
+    seconds, ns = divmod(log_ns, 1_000_000_000)
+    return time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(seconds)) + f".{ns // 1_000_000:03d}Z"
 
 
 def _rate(log: FlightLog, topic: str) -> float | None:
@@ -84,10 +95,13 @@ def format_info(d: dict) -> str:
     lines.append(f"time base  {d['time_base'] or '?'}")
     for key, value in d["extra"].items():
         lines.append(f"{key:<10} {value}")
-    lines.append(
-        f"duration   {d['duration_s']:.3f} s (log time {d['start_time_s']:.3f} s .. "
-        f"{d['start_time_s'] + d['duration_s']:.3f} s)"
-    )
+    if d.get("start_utc"):
+        lines.append(f"duration   {d['duration_s']:.3f} s from {d['start_utc']}")
+    else:
+        lines.append(
+            f"duration   {d['duration_s']:.3f} s (log time {d['start_time_s']:.3f} s .. "
+            f"{d['start_time_s'] + d['duration_s']:.3f} s)"
+        )
     lines.append("channels")
     for topic, c in d["channels"].items():
         rate = "" if c["rate_hz"] is None else f"{c['rate_hz']:8.1f} Hz"

@@ -91,7 +91,7 @@ def test_info_of_a_complete_flight(tmp_path):
 
     text = format_info(d)
     assert "state      complete" in text
-    assert "time base  lockstep: log time = navigation sample time" in text
+    assert f"time base  {TIME_BASE_LOCKSTEP}" in text
     assert re.search(r"/nav\s+501\s+250\.\d Hz", text)
     assert "vehicle    paper-quadrotor" in text and "gains      paper-table-1-2" in text
     assert "rejected command rejected  [reason=negative speed]" in text
