@@ -42,6 +42,8 @@ _CHUNK_SIZE = 4 << 20  # chunks are closed by the flush timer; this only bounds 
 # wait for the GIL until the 5 ms switch interval forces a handover; with them, about 8 x 15 us.
 _YIELD_EVERY = 8
 _MAX_ERROR_EVENTS = 10
+_IDLE_GRACE_S = 0.2  # the writer thread takes over when the loop has offered no idle time for this long
+_IDLE_BACKLOG = 20_000  # ... or when this many messages wait (a loop that is idle too rarely)
 _U64 = 1 << 64
 
 
@@ -49,7 +51,7 @@ _U64 = 1 << 64
 class LogStats:
     """What ``close()`` reports: every enqueued message is either written or counted here."""
 
-    path: Path
+    path: Path | None  # None for a writer without file (live view only)
     messages: int  # written, including the writer's own events
     dropped: int  # refused because the queue was full, or left behind by a failed writer
     encode_errors: int  # messages that could not be encoded (reported in /events)
@@ -61,6 +63,8 @@ class LogStats:
 class FlightLogWriter:
     """Write one flight log. ``metadata`` maps record names to string maps, ``attachments`` names to bytes.
 
+    ``path=None``: no file; the records only reach other sinks of ``context`` (a live view's server).
+
     The time base ("lockstep: log time = navigation sample time" or "real time: monotonic clock", see
     ``schema.TIME_BASE_*``) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
     ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
@@ -69,7 +73,7 @@ class FlightLogWriter:
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | None,
         metadata: Mapping[str, Mapping[str, str]] | None = None,
         attachments: Mapping[str, bytes | str] | None = None,
         *,
@@ -82,12 +86,12 @@ class FlightLogWriter:
         float_digits: int | None = None,
         foxglove: bool = True,
     ) -> None:
-        self.path = Path(path)
+        self.path = None if path is None else Path(path)
         records = stringify(metadata or {})
         own = fcstack_record(records.pop(META_FCSTACK, {}), time_base, command_line)
         blobs = _attachment_bytes(attachments or {})
         try:
-            self._file = _File(open(self.path, "wb" if overwrite else "xb"))  # noqa: SIM115 (lives until close)
+            self._file = _File(_open(self.path, overwrite))
         except FileExistsError:
             raise LogError(f"{self.path}: file exists; a flight log is never overwritten") from None
         except OSError as exc:
@@ -114,6 +118,9 @@ class FlightLogWriter:
         self._limit = int(queue_limit)
         self._dropped = dict.fromkeys(codes.values(), 0)
         self._written = 0
+        self._lock = threading.Lock()  # one drainer at a time: the loop's idle time or the writer thread
+        self._idle_at = 0.0  # when the loop last offered idle time
+        self._next_flush = time.monotonic() + float(flush_interval_s)
         self._flushed = 0  # messages known to be in the file (written before the last good flush)
         self._lost_buffered = 0
         self._encode_errors = 0
@@ -135,7 +142,8 @@ class FlightLogWriter:
         """Header, metadata, attachments and channels, flushed before any message."""
         self.context = foxglove.Context()  # a live view may add a WebSocket server to it
         options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=_CHUNK_SIZE, profile=PROFILE)
-        self._mcap = foxglove.open_mcap(self._file, context=self.context, writer_options=options)
+        self._mcap = _NoFile() if self.path is None else foxglove.open_mcap(
+            self._file, context=self.context, writer_options=options)
         self._file.check()
         self._mcap.write_metadata(META_FCSTACK, own)
         for name, record in records.items():
@@ -225,7 +233,7 @@ class FlightLogWriter:
             left = len(self._queue)  # only a failed writer, or a write racing close, leaves any
             self._queue.clear()
             try:
-                size = self.path.stat().st_size
+                size = 0 if self.path is None else self.path.stat().st_size
             except OSError:
                 size = 0
             self._stats = LogStats(
@@ -247,41 +255,79 @@ class FlightLogWriter:
 
     # -- writer thread ---------------------------------------------------------------------------
 
+    # -- draining: in the control loop's idle time, else on the writer thread --------------------
+
+    def idle_work(self) -> bool:
+        """Encode and write one queued message, or flush if a flush is due; False if there was nothing to do.
+
+        The control loop calls this while it waits for its next input (``fcstack.runtime.idle``): the
+        work then never competes with a step for the GIL, and a step that arrives meanwhile waits
+        for one message (a few microseconds), not for a writer thread's time slice. The writer
+        thread keeps doing the work whenever the loop has not (other callers, a loop never idle).
+        """
+        if self._limit == 0 or not self._lock.acquire(blocking=False):
+            return False
+        try:
+            self._idle_at = time.monotonic()
+            if self._idle_at >= self._next_flush:
+                self._flush(self._idle_at)
+                return True
+            q = self._queue
+            if not q:
+                return False
+            self._add(*q[0])
+            q.popleft()
+            return True
+        except Exception as exc:  # noqa: BLE001 (the flight goes on; the failure is reported by close())
+            self._fail(exc)
+            return False
+        finally:
+            self._lock.release()
+
+    def _flush(self, now: float) -> None:
+        self._mcap.flush()
+        self._file.check()
+        self._flushed = self._written
+        self._next_flush = now + self._flush_interval_s
+
     def _run(self) -> None:
         try:
-            next_flush = time.monotonic() + self._flush_interval_s
             while not self._stop.is_set():
-                self._drain()
                 now = time.monotonic()
-                if now >= next_flush:
-                    self._mcap.flush()
-                    self._file.check()
-                    self._flushed = self._written
-                    next_flush = now + self._flush_interval_s
+                # Leave the work to the loop's idle time while it keeps up; take over when it does not.
+                if now - self._idle_at > _IDLE_GRACE_S or len(self._queue) > _IDLE_BACKLOG:
+                    with self._lock:
+                        self._drain()
+                        if time.monotonic() >= self._next_flush:
+                            self._flush(time.monotonic())
                 self._stop.wait(self._poll_s)
-            self._drain()
-            self._write_summary_event()
-            self._mcap.close()
-            self._file.check()
-            self._file.close()
-        except Exception as exc:  # noqa: BLE001 (disk full, file gone: report via error/close(), keep flying)
-            exc = self._file.error or exc
-            self._error = f"writing {self.path} failed: {type(exc).__name__}: {exc.strerror or exc}" if isinstance(
-                exc, OSError) else f"writing {self.path} failed: {type(exc).__name__}: {exc}"
-            # What the MCAP writer buffered since its last good flush is lost with the file: count it so.
-            self._lost_buffered = self._written - self._flushed
-            self._written = self._flushed
-            self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
-            with contextlib.suppress(Exception):
+            with self._lock:
+                self._drain()
+                self._write_summary_event()
                 self._mcap.close()
-            with contextlib.suppress(OSError, ValueError):
+                self._file.check()
                 self._file.close()
+        except Exception as exc:  # noqa: BLE001 (disk full, file gone: report via error/close(), keep flying)
+            self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        exc = self._file.error or exc
+        detail = (exc.strerror or exc) if isinstance(exc, OSError) else exc
+        self._error = f"writing {self.path} failed: {type(exc).__name__}: {detail}"
+        # What the MCAP writer buffered since its last good flush is lost with the file: count it so.
+        self._lost_buffered = self._written - self._flushed
+        self._written = self._flushed
+        self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
+        with contextlib.suppress(Exception):
+            self._mcap.close()
+        with contextlib.suppress(OSError, ValueError):
+            self._file.close()
 
     def _drain(self) -> None:
         q = self._queue
         pop = q.popleft
         n = 0
-        while q:
+        while q and self._limit:
             self._add(*q[0])
             pop()  # only once written: after a failure the message still counts as dropped
             n += 1
@@ -362,6 +408,37 @@ class FlightLogWriter:
                 text,
                 {"dropped": total, "dropped_by_topic": dropped, "encode_errors": self._encode_errors},
             )
+
+
+def _open(path: Path | None, overwrite: bool):
+    if path is None:
+        return _NoFile()
+    return open(path, "wb" if overwrite else "xb")  # noqa: SIM115 (lives until close)
+
+
+class _NoFile:
+    """No file: the writer only feeds its channels' other sinks (a live view's WebSocket server)."""
+
+    def write(self, data) -> int:
+        return len(data)
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return 0
+
+    def tell(self) -> int:
+        return 0
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def write_metadata(self, name, record) -> None:
+        pass
+
+    def attach(self, **kwargs) -> None:
+        pass
 
 
 class _File:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 
+from fcstack.runtime.live import add_view_options
+
 DEFAULT_PORT = 14560
 
 
@@ -22,6 +24,7 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
     add_config(p)
     add_log(p)
+    add_view_options(p)
 
     p = sub.add_parser("fly", help="fly a trajectory with the TLC controller over MAVLink",
                        description="The companion stack: heartbeats, arms, runs the TLC cascade on each "
@@ -49,6 +52,7 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     add_config(p, scenario=False)
     add_log(p)
+    add_view_options(p)
 
     p = sub.add_parser("demo", help="the main job: a Case B spiral flown over MAVLink against the SITL",
                        description="Starts `fcstack sitl` in lockstep on a free loopback port, flies the Case B "
@@ -60,6 +64,7 @@ def add_parsers(sub, add_config, add_log) -> None:
     p.add_argument("--real-time", action="store_true", help="run the SITL in real time instead of lockstep")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    add_view_options(p)
 
     from firmware_bridge.emulator import add_parser as add_board_parser
 
@@ -72,6 +77,13 @@ def add_parsers(sub, add_config, add_log) -> None:
                         "gains, events (arm, disarm, watchdogs, rejected input) and whether it is complete.")
     q.add_argument("file", help="MCAP flight log")
     q.add_argument("--json", action="store_true", help="print one JSON object")
+    q = lsub.add_parser("export", help="write the raw MAVLink as a .tlog, the main channels as CSV",
+                        description="Export a flight log: --tlog writes a standard timestamped MAVLink telemetry "
+                        "log (both directions; mavlogdump.py, MAVExplorer, QGroundControl and Mission Planner read "
+                        "it); --csv writes one CSV per main channel (/nav, /reference, /control, ...).")
+    q.add_argument("file", help="MCAP flight log")
+    q.add_argument("--tlog", metavar="OUT", help="telemetry log to write (never overwritten)")
+    q.add_argument("--csv", metavar="DIR", help="folder for the CSV files")
 
     p = sub.add_parser("replay", help="replay a flight log through the controller and compare",
                        description="Feed the logged navigation samples and references through the controller "

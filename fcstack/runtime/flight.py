@@ -20,6 +20,7 @@ from fcstack.link.signing import MavlinkSigning, load_key
 from fcstack.link.transport import open_link
 from fcstack.params import load_gains, load_scenario, load_trajectory, load_vehicle
 from fcstack.runtime.companion import Companion
+from fcstack.runtime.live import fan_out
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.trajectory import make_reference
 from sitl.board import BoardCore
@@ -57,6 +58,34 @@ def open_flight_log(args, kind, config, attachments, lockstep):
         raise UsageError(str(e)) from None
 
 
+def open_views(args, writer, lockstep: bool, kind: str, controller=None):
+    """The live view (``--foxglove``) and the status line (unless ``--quiet``) of a run; either may be None."""
+    from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME
+    from fcstack.runtime.live import LiveViewError, open_live_view, open_status_line
+
+    try:
+        live = open_live_view(args, writer, TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME, kind)
+    except LiveViewError as e:
+        raise UsageError(str(e)) from None
+    return live, open_status_line(args, f"fcstack {kind}", controller)
+
+
+def close_views(live, status) -> None:
+    if status is not None:
+        status.close()
+    if live is not None:
+        live.close()
+
+
+def idle_link(link, writer):
+    """The link as the loop sees it: the log is written in the loop's waiting time (runtime.idle)."""
+    if writer is None:
+        return link
+    from fcstack.runtime.idle import IdleWork
+
+    return IdleWork(link, writer.idle_work)
+
+
 def report(summary: dict, as_json: bool, title: str) -> int:
     """Print a run's summary (one JSON object, or readable text); its exit status."""
     if as_json:
@@ -91,12 +120,15 @@ def cmd_sitl(args) -> int:
                                  "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
                   {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text}, args.lockstep)
     rec = None
-    if writer is not None:
+    live, status = open_views(args, writer, args.lockstep, "sitl")
+    sink = live.sink if live else writer
+    if sink is not None:
         from fcstack.runtime.record import Recorder
 
-        rec = Recorder(writer, args.lockstep)
+        rec = Recorder(sink, args.lockstep)
     board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration,
-                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION), tap=rec.tap if rec else None)
+                      codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION),
+                      tap=fan_out(rec.tap if rec else None, status.tap if status else None))
     addr = getattr(link, "local_address", None)
     where = f"{addr[0]}:{addr[1]}" if addr else args.listen
     if args.ready_file:
@@ -104,7 +136,8 @@ def cmd_sitl(args) -> int:
     print(f"fcstack sitl: scenario {scenario.name}, {'lockstep' if args.lockstep else 'real time'}, "
           f"listening on {where}", file=sys.stderr, flush=True)
     try:
-        run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if args.lockstep else 0.0,
+        run(idle_link(link, sink), board, raw_tap=rec.raw if rec else None,
+            spin_s=LOCKSTEP_SPIN_S if args.lockstep else 0.0,
             wake_early_s=0.0 if args.lockstep else REAL_TIME_WAKE_EARLY_S)
     except KeyboardInterrupt:
         board.finish(time.monotonic(), True, "interrupted")
@@ -112,6 +145,7 @@ def cmd_sitl(args) -> int:
         board.finish(time.monotonic(), True, f"link closed: {e}")
     finally:
         link.close()
+        close_views(live, status)
         if writer is not None:
             writer.close()
     summary = board.summary()
@@ -166,8 +200,7 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
     comp = Companion(controller, reference, duration, time.monotonic(), vehicle.omega_max_rad_s, codec,
                      lockstep=args.lockstep)
     stats = LoopStats()
-    writer = None
-    rec = None
+    writer = rec = live = status = None
     status_every = 2.0
     t_start = time.monotonic()
     next_status = t_start + status_every
@@ -193,12 +226,14 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
             print(f"fcstack fly: board found ({'lockstep' if comp.lockstep else 'real time'}); arming",
                   file=sys.stderr, flush=True)
             writer = open_flight_log(args, "fly", config, attachments, comp.lockstep)
-            if writer is not None:
+            live, status = open_views(args, writer, comp.lockstep, "fly", controller)
+            sink = live.sink if live else writer
+            if sink is not None:
                 from fcstack.runtime.record import Recorder
 
-                rec = Recorder(writer, comp.lockstep, controller)
-                comp.tap = rec.tap
-            run(link, comp, raw_tap=rec.raw if rec else None, stats=stats,
+                rec = Recorder(sink, comp.lockstep, controller)
+            comp.tap = fan_out(rec.tap if rec else None, status.tap if status else None)
+            run(idle_link(link, sink), comp, raw_tap=rec.raw if rec else None, stats=stats,
                 spin_s=LOCKSTEP_SPIN_S if comp.lockstep else 0.0)
     except KeyboardInterrupt:
         comp.abort(time.monotonic(), "interrupted")
@@ -209,6 +244,7 @@ def fly(link, controller, reference, duration, vehicle, args, signing, attachmen
         link.close()
         if rec is not None:
             rec.link(time.monotonic(), comp.codec.counters.as_dict())
+        close_views(live, status)
         if writer is not None:
             writer.close()
     out = comp.summary()
@@ -255,6 +291,7 @@ def cmd_demo(args) -> int:
         fly_args = ["fly", "--connect", f"udpout:{addr}", "--trajectory", "spiral" if scenario.trajectory.kind ==
                     "spiral" else "hover", "--json", "--log", str(out / "flight.mcap"),
                     "--duration", str(args.duration or scenario.duration_s), "--rate", str(scenario.control_hz)]
+        fly_args += ["--quiet"] * args.quiet + (["--foxglove", args.foxglove] if args.foxglove else [])
         from fcstack.cli import build_parser
 
         fly_summary = run_fly(build_parser().parse_args(fly_args))

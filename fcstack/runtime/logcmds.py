@@ -22,11 +22,27 @@ def _guard(fn):
 
 @_guard
 def cmd_log(args) -> int:
+    if args.log_command == "export":
+        return _export(args)
     info = log_info(args.file)
     if args.json:
         print_json(info)
     else:
         print(format_info(info))
+    return 0
+
+
+def _export(args) -> int:
+    from fcstack.logs.export import export_csv, export_tlog
+
+    if not args.tlog and not args.csv:
+        raise UsageError("log export: give --tlog OUT, --csv DIR or both")
+    if args.tlog:
+        r = export_tlog(args.file, args.tlog)
+        print(f"{r['tlog']}: {r['frames_rx']} frames received, {r['frames_tx']} sent")
+    if args.csv:
+        for path in export_csv(args.file, args.csv):
+            print(path)
     return 0
 
 
