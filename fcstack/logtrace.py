@@ -10,8 +10,14 @@ from fcstack.sim import Trace
 
 
 def trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
-    """(trace, measured_rpm as (t, [4 lists of rad/s]) or None, the log's run metadata)."""
-    log = read_log(path, topics=("/nav", "/reference", "/control", "/motor_cmd", "/motor_rpm"))
+    """(trace, measured_rpm as (t, [4 lists of rad/s]) or None, the log's run metadata).
+
+    A flight log gives the navigation samples it received (``/nav``) with its references and
+    commands; a SITL log, which has none of those, gives the plant's true state (``/truth``).
+    """
+    log = read_log(path, topics=("/nav", "/reference", "/control", "/motor_cmd", "/motor_rpm", "/truth"))
+    if not log.topic("/nav") and log.topic("/truth"):
+        return _truth_trace(log)
     refs = {r.data["time_boot_ms"]: r.data for r in log.topic("/reference")}
     ctl = {r.data["time_boot_ms"]: r.data for r in log.topic("/control")}
     cmds = {r.data["time_boot_ms"]: r.data["omega_rad_s"] for r in log.topic("/motor_cmd")}
@@ -52,6 +58,23 @@ def trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
                     cols[i].append(last[i])
         measured = (ts, cols)
     return tr, measured, log.metadata.get("run", {})
+
+
+def _truth_trace(log) -> tuple[Trace, None, dict]:
+    tr = Trace()
+    for rec in log.topic("/truth"):
+        d = rec.data
+        tr.t.append(d["t_s"])
+        tr.pos.append(tuple(d["pos_ned_m"]))
+        tr.vel.append(tuple(d["vel_ned_m_s"]))
+        tr.q.append(tuple(d["q_body_to_ned"]))
+        tr.omega.append(tuple(d["omega_body_rad_s"]))
+        for column in (tr.ref_pos, tr.ref_vel, tr.euler_com, tr.q_com, tr.omega_com, tr.moment_com, tr.force_com,
+                       tr.cmd):
+            column.append(None)
+        tr.xi.append(math.nan)
+        tr.rotor.append(tuple(d["rotor_rad_s"]))
+    return tr, None, log.metadata.get("run", {})
 
 
 def true_attitude_error_max(board_log, flight_log) -> float | None:

@@ -272,7 +272,7 @@ def cmd_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     ready = Path(tempfile.mkdtemp()) / "ready"
     sitl_cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", args.scenario,
-                "--json", "--ready-file", str(ready), "--log", str(out / "sitl.mcap")]
+                "--json", "--ready-file", str(ready), "--log", str(out / "sitl.mcap"), "--quiet"]
     if not args.real_time:
         sitl_cmd.append("--lockstep")
     if args.duration:
