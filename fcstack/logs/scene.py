@@ -128,7 +128,7 @@ class FoxgloveScene:
         self._next_pose = {"vehicle": 0, "reference": 0}
         self._next_segment_ns = 0
         self._next_full_ns = 0
-        self._started = False
+        self._yaw = 0.0
 
     def feed(self, topic: str, log_ns: int, record) -> list[tuple[str, int, bytes]]:
         out: list[tuple[str, int, bytes]] = []
@@ -143,7 +143,7 @@ class FoxgloveScene:
             if euler is not None and _finite(euler):
                 q = euler_quaternion(*euler)
             else:
-                q = yaw_quaternion(float(yaw)) if yaw is not None and math.isfinite(yaw) else (1.0, 0.0, 0.0, 0.0)
+                q = yaw_quaternion(self._heading(yaw, _get(record, "vel_ned_m_s")))
             if _finite(pos):
                 self.reference.add(log_ns, pos)
                 self._pose(out, "reference", FRAME_REFERENCE, TOPIC_REFERENCE_POSE, log_ns, pos, q)
@@ -154,6 +154,14 @@ class FoxgloveScene:
         if log_ns >= self._next_segment_ns:
             self._scene(out, log_ns)
         return out
+
+    def _heading(self, yaw, vel) -> float:
+        """The reference's yaw; without one, the direction of travel (as the controller, eq. 60)."""
+        if yaw is not None and math.isfinite(yaw):
+            self._yaw = float(yaw)
+        elif _finite(vel) and math.hypot(vel[0], vel[1]) > 1e-6:
+            self._yaw = math.atan2(vel[1], vel[0])
+        return self._yaw
 
     def log_message(self, log_ns: int, event) -> tuple[str, int, bytes]:
         if isinstance(event, tuple):  # (kind, text, fields) as the writer queues it

@@ -1,0 +1,152 @@
+"""tlog and CSV export read back by pymavlink; logs of format 1 (committed test data) still read, replay, plot."""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from fcstack.link.codec import BOARD, COMPANION, MavlinkCodec
+from fcstack.logs import LogError, log_info, read_log
+from fcstack.logs.export import export_csv, export_tlog
+from fcstack.replay import replay
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "logs"
+OLD_FLY, OLD_SITL = DATA / "v1-fly.mcap", DATA / "v1-sitl.mcap"
+
+
+def _tlog_counts(path) -> Counter:
+    os.environ["MAVLINK20"] = "1"  # parse MAVLink 2 frames (read once, when mavutil picks its dialect)
+    from pymavlink import mavutil
+
+    conn = mavutil.mavlink_connection(str(path))
+    counts, last = Counter(), 0.0
+    while (msg := conn.recv_match()) is not None:
+        counts[(msg.get_srcComponent(), msg.get_type())] += 1
+        assert msg._timestamp >= last  # time ordered, wall-clock seconds
+        last = msg._timestamp
+    conn.close()
+    assert last > 1.7e9  # 2023 or later: a UTC time, not seconds since the start
+    return counts
+
+
+def _log_counts(log) -> Counter:
+    """The log's own raw channels decoded by fcstack's codec (not pymavlink's parser)."""
+    counts = Counter()
+    for direction, (me, peer) in (("rx", (COMPANION, BOARD)), ("tx", (BOARD, COMPANION))):
+        codec = MavlinkCodec(*me, peer=peer)
+        for msg in codec.feed(log.raw_stream(direction)):
+            counts[(peer[1], msg.get_type())] += 1
+    return counts
+
+
+@pytest.mark.parametrize("path", [OLD_FLY], ids=["format-1"])
+def test_tlog_round_trip_has_the_logs_message_counts(path, tmp_path):
+    out = tmp_path / "flight.tlog"
+    result = export_tlog(path, out)
+    counts = _tlog_counts(out)
+    log = read_log(path)
+    assert counts == _log_counts(log)
+    assert sum(counts.values()) == result["frames_rx"] + result["frames_tx"]
+    assert counts[(COMPANION[1], "ACTUATOR_OUTPUT_STATUS")] >= len(log.topic("/motor_cmd"))  # + repeats, disarm
+    assert counts[(BOARD[1], "ATTITUDE_QUATERNION")] >= len(log.topic("/nav"))
+    with pytest.raises(LogError, match="file exists"):
+        export_tlog(path, out)
+
+
+def test_csv_export_has_one_row_per_message(tmp_path):
+    files = {p.name: p for p in export_csv(OLD_FLY, tmp_path / "csv")}
+    assert {"nav.csv", "reference.csv", "control.csv", "motor_cmd.csv", "events.csv"} <= set(files)
+    log = read_log(OLD_FLY)
+    with open(files["nav.csv"]) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(log.topic("/nav"))
+    first = log.topic("/nav")[0]
+    assert int(rows[0]["log_time_ns"]) == first.log_time_ns
+    assert float(rows[0]["q_body_to_ned[0]"]) == first.data["q_body_to_ned"][0]
+
+
+def test_export_of_a_log_without_raw_mavlink_is_a_log_error(tmp_path):
+    from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        w.event(1, "info", "nothing else")
+    with pytest.raises(LogError, match="no raw MAVLink"):
+        export_tlog(tmp_path / "a.mcap", tmp_path / "x.tlog")
+    assert not (tmp_path / "x.tlog").exists()
+
+
+def test_format_1_flight_log_still_reads_and_replays_exactly():
+    info = log_info(OLD_FLY)
+    assert info["format_version"] == "1" and info["channels"]["/nav"]["encoding"] == "json"
+    r = replay(OLD_FLY)
+    assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
+
+
+def test_a_replay_written_from_a_format_1_log_is_format_2_and_exact(tmp_path):
+    out = tmp_path / "again.mcap"
+    replay(OLD_FLY, out_path=out)
+    log = read_log(out)
+    assert log.info["format_version"] == "2" and log.channels["/nav"] == "protobuf"
+    assert log.start_ns > 1.7e18  # UTC, not seconds since the first sample
+    again = replay(out)
+    assert again["samples"] == 376 and again["max_abs_diff_rad_s"] == 0.0
+
+
+def test_plot_draws_a_sitl_log_from_its_true_state(tmp_path):
+    pytest.importorskip("matplotlib")
+    from fcstack.runtime.logcmds import plot_log
+
+    files = plot_log(OLD_SITL, tmp_path)
+    assert any(f.name == "summary.png" for f in files) and all(f.stat().st_size > 1000 for f in files)
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    """A 3 s lockstep demo: the SITL and the companion as two processes, both logging (format 2)."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path_factory.mktemp("demo")
+    started_ns = time.time_ns()
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-m", "fcstack", "demo", "--out", str(out), "--duration", "3",
+                           "--no-plots", "--json", "--quiet"], capture_output=True, text=True, cwd=root,
+                          env={**os.environ, "PYTHONPATH": str(root)}, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return out, started_ns
+
+
+@pytest.mark.process
+def test_new_flight_log_exports_a_tlog_with_its_counts_and_replays_exactly(demo, tmp_path):
+    out, started_ns = demo
+    flight = read_log(out / "flight.mcap")
+    assert flight.channels["/mavlink/rx"] == "protobuf" and flight.info["format_version"] == "2"
+    assert started_ns <= flight.start_ns <= started_ns + 60 * 10**9  # log time is UTC in lockstep too
+    export_tlog(out / "flight.mcap", tmp_path / "f.tlog")
+    counts = _tlog_counts(tmp_path / "f.tlog")
+    assert counts == _log_counts(flight)
+    assert counts[(BOARD[1], "ATTITUDE_QUATERNION")] >= len(flight.topic("/nav")) == 751
+    r = replay(out / "flight.mcap")
+    assert r["samples"] == r["compared"] == 751 and r["max_abs_diff_rad_s"] == 0.0
+
+
+@pytest.mark.process
+def test_sitl_log_shows_the_true_vehicle_in_foxglove_and_plots(demo, tmp_path):
+    pytest.importorskip("matplotlib")
+    from fcstack.runtime.logcmds import plot_log
+
+    out, _ = demo
+    sitl = read_log(out / "sitl.mcap")
+    truth = {r.log_time_ns: r.data for r in sitl.topic("/truth")}
+    body = [r for r in sitl.topic("/foxglove/tf") if r.data.child_frame_id == "base_link"]
+    assert len(body) >= 140
+    for r in body:
+        p = truth[r.log_time_ns]["pos_ned_m"]
+        # /truth keeps 15 mantissa bits (plots only); the pose was made from the full value
+        assert [r.data.translation.x, r.data.translation.y, r.data.translation.z] == pytest.approx(p, rel=2**-14)
+    assert any(f.name == "summary.png" for f in plot_log(out / "sitl.mcap", tmp_path))
