@@ -33,6 +33,21 @@ def reference_from_record(d: dict) -> Reference:
                      euler_rad=None if euler is None else _tuple(euler), thrust_n=float(d.get("thrust_n") or 0.0))
 
 
+def _damaged(path, topic: str, log_time_ns: int, exc: Exception) -> LogError:
+    return LogError(f"{path}: a {topic} message at log time {log_time_ns} ns is damaged or incomplete "
+                    f"({type(exc).__name__}: {exc})")
+
+
+def _by_stamp(log, topic: str) -> dict:
+    out = {}
+    for r in log.topic(topic):
+        d = r.data
+        if not isinstance(d, dict) or "time_boot_ms" not in d or (topic == "/motor_cmd" and "omega_rad_s" not in d):
+            raise _damaged(log.path, topic, r.log_time_ns, KeyError("time_boot_ms"))
+        out[d["time_boot_ms"]] = d
+    return out
+
+
 def controller_from_log(log, gains_path=None, structure=None) -> TlcController:
     run = log.metadata.get("run")
     if not run or "control_hz" not in run:
@@ -51,8 +66,8 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
     log = read_log(path, topics=("/nav", "/reference", "/motor_cmd"))
     ctrl = controller_from_log(log, gains_path, structure)
     navs = log.topic("/nav")
-    refs = {r.data["time_boot_ms"]: r.data for r in log.topic("/reference")}
-    cmds = {r.data["time_boot_ms"]: r.data["omega_rad_s"] for r in log.topic("/motor_cmd")}
+    refs = _by_stamp(log, "/reference")
+    cmds = {stamp: d["omega_rad_s"] for stamp, d in _by_stamp(log, "/motor_cmd").items()}
     if not navs:
         raise LogError(f"{path}: the log holds no navigation samples (/nav)")
     writer = None
@@ -71,12 +86,17 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
     try:
         for rec_nav in navs:
             d = rec_nav.data
-            stamp = d["time_boot_ms"]
+            stamp = d.get("time_boot_ms") if isinstance(d, dict) else None
+            if stamp is None:
+                raise _damaged(path, "/nav", rec_nav.log_time_ns, KeyError("time_boot_ms"))
             if stamp not in refs:
                 missing_ref += 1
                 continue
-            nav, refd = nav_from_record(d), refs[stamp]
-            ref = reference_from_record(refd)
+            refd = refs[stamp]
+            try:
+                nav, ref = nav_from_record(d), reference_from_record(refd)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise _damaged(path, "/nav or /reference", rec_nav.log_time_ns, exc) from None
             t = float(refd.get("t_s", 0.0))
             cmd = ctrl.step(nav, ref, t)
             n += 1

@@ -123,3 +123,44 @@ def test_a_log_cut_at_any_byte_reads_as_a_prefix_or_a_clear_error(tmp_path):
             assert log.metadata["vehicle"] == {"name": "v"} and log.attachments == {"a.toml": b"x = 1\n"}
         outcomes.add("empty" if n == 0 else ("partial" if n < 60 else "all"))
     assert outcomes == {"error", "empty", "partial", "all"}
+
+
+def _format_2_log(path, nav_data: bytes, schema_data: bytes | None = None):
+    from importlib import resources
+
+    from fcstack.logs.proto import DESCRIPTOR_SET
+
+    data = resources.files("fcstack.data")
+
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        w.add_metadata("fcstack", {"format": "fcstack-flight-log", "format_version": "2", "time_base": "x"})
+        w.add_metadata("run", {"control_hz": "250"})
+        for name in ("vehicle.toml", "gains.toml"):
+            w.add_attachment(0, 0, name, "application/toml", data.joinpath(name).read_bytes())
+        schema = w.register_schema("fcstack.Nav", "protobuf", DESCRIPTOR_SET if schema_data is None else schema_data)
+        nav = w.register_channel("/nav", "protobuf", schema)
+        raw = w.register_channel("/mavlink/rx", "protobuf", schema)
+        w.add_message(nav, 1, nav_data, 1)
+        w.add_message(raw, 2, b"\xff\xff\xff", 2)
+        w.finish()
+
+
+@pytest.mark.parametrize(
+    ("nav_data", "schema_data"),
+    [(b"\xff\xff\xff\xff", None), (b"\x0a\x40" + bytes(3), None), (b"\x0d\x01\x00\x00\x00", b"not a descriptor")],
+    ids=["bad-varint", "short-field", "bad-descriptor"],
+)
+def test_damaged_protobuf_messages_read_as_undecodable_and_replay_refuses_cleanly(tmp_path, nav_data, schema_data):
+    from fcstack.replay import replay
+
+    path = tmp_path / "hostile.mcap"
+    _format_2_log(path, nav_data, schema_data)
+    log = read_log(path)
+    assert log.complete and log.raw["rx"] == [] and log.counts["/mavlink/rx"] == 1
+    (nav,) = log.topic("/nav")
+    assert nav.data == {"undecodable": nav_data.hex()}
+    with pytest.raises(LogError) as exc:
+        replay(path)
+    assert "hostile.mcap" in _one_line(exc)
