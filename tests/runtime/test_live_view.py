@@ -170,7 +170,7 @@ def test_idle_work_runs_between_polls_and_never_before_waiting_input():
 
     link = _Link([b"sample"])
     assert IdleWork(link, work).recv(0.0) == b"sample" and pieces == []  # input first, no work
-    link = _Link([b"", b"", b"late"])
+    link = _Link([b"", b"", b"", b"late"])  # each call polls before and after its piece
     idle = IdleWork(link, work)
     assert idle.recv(0.0) == b"" and len(pieces) == 1  # a spinning loop: one piece per poll
     assert idle.recv(0.0) == b"late" and len(pieces) == 2
