@@ -125,7 +125,7 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
 
     ready = Path(tempfile.mkdtemp()) / "ready"
     cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", scenario,
-           "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready)]
+           "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready), "--quiet"]
     if lockstep:
         cmd.append("--lockstep")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -139,7 +139,7 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
         sc = load_scenario(scenario)
         ctrl = TlcController(vehicle, gains, sc.control_hz)
         args = SimpleNamespace(lockstep=None, wait=20.0, connect="udpout:" + ready.read_text().strip(),
-                               no_log=log is None, log=str(log) if log else None)
+                               no_log=log is None, log=str(log) if log else None, quiet=True)
         link = open_link(args.connect)
         t_start = time.monotonic()
         out = fly(link, ctrl, make_reference(load_scenario(scenario).trajectory) if trajectory == "scenario"
@@ -157,33 +157,51 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
     return out
 
 
-def bench_loop(duration_s: float, rt_duration_s: float) -> dict:
+def _median(xs: list[float]) -> float:
+    s = sorted(xs)
+    n = len(s)
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+
+
+def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
+    """Flights with and without a log, alternated in ``pairs`` so load changes hit both alike (medians)."""
     res = {}
+    plain, logged, sizes = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
-        plain = _flight(True, "case-b", "scenario", duration_s, None)
-        logged = _flight(True, "case-b", "scenario", duration_s, Path(tmp) / "bench.mcap")
-        size = (Path(tmp) / "bench.mcap").stat().st_size
+        for k in range(pairs):
+            plain.append(_flight(True, "case-b", "scenario", duration_s, None))
+            path = Path(tmp) / f"bench-{k}.mcap"
+            logged.append(_flight(True, "case-b", "scenario", duration_s, path))
+            sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
+        rt_plain = _flight(False, "hover", "scenario", rt_duration_s, None)
+        rt_logged = _flight(False, "hover", "scenario", rt_duration_s, Path(tmp) / "bench-rt.mcap")
+    factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
+    factor_log = [f["sim_time_s"] / f["wall_s"] for f in logged]
+    ratios = [b / a for a, b in zip(factor, factor_log)]
     res["lockstep"] = {
-        "sim_s": plain["sim_time_s"], "wall_s": round(plain["wall_s"], 3),
-        "real_time_factor": round(plain["sim_time_s"] / plain["wall_s"], 2),
-        "latency_us": plain["latency_us"], "ok": plain["ok"],
+        "sim_s": plain[0]["sim_time_s"], "wall_s": round(_median([f["wall_s"] for f in plain]), 3),
+        "real_time_factor": round(_median(factor), 2), "real_time_factors": [round(x, 2) for x in factor],
+        "latency_us": plain[len(plain) // 2]["latency_us"], "ok": all(f["ok"] for f in plain),
     }
     res["lockstep_logged"] = {
-        "real_time_factor": round(logged["sim_time_s"] / logged["wall_s"], 2),
-        "latency_us": logged["latency_us"], "ok": logged["ok"],
-        "log_bytes_per_flight_minute": round(size / max(1e-9, logged["sim_time_s"]) * 60.0),
+        "real_time_factor": round(_median(factor_log), 2), "real_time_factors": [round(x, 2) for x in factor_log],
+        "latency_us": logged[len(logged) // 2]["latency_us"], "ok": all(f["ok"] for f in logged),
+        "log_bytes_per_flight_minute": round(_median(sizes)),
     }
-    p50, p50_log = plain["latency_us"]["p50"], logged["latency_us"]["p50"]
+    p50, p50_log = res["lockstep"]["latency_us"]["p50"], res["lockstep_logged"]["latency_us"]["p50"]
+    rt_p99, rt_p99_log = rt_plain["latency_us"]["p99"], rt_logged["latency_us"]["p99"]
     res["logging_overhead"] = {
         "latency_p50_added_us": round(p50_log - p50, 1),
-        "latency_p99_added_us": round(logged["latency_us"]["p99"] - plain["latency_us"]["p99"], 1),
         "fraction_of_250hz_period_p50": round((p50_log - p50) / 4000.0, 4),
-        "real_time_factor_ratio": round(res["lockstep_logged"]["real_time_factor"] /
-                                        res["lockstep"]["real_time_factor"], 3),
+        "real_time_factor_ratio": round(_median(ratios), 3),  # lockstep, with / without logging
+        "real_time_factor_ratios": [round(x, 3) for x in ratios],
+        "real_time_latency_p99_us": {"without": round(rt_p99, 1), "with": round(rt_p99_log, 1)},
+        "real_time_latency_p99_ratio": round(rt_p99_log / rt_p99, 3),
     }
-    rt = _flight(False, "hover", "scenario", rt_duration_s, None)
-    res["real_time"] = {"sim_s": rt["sim_time_s"], "latency_us": rt["latency_us"],
-                        "period_jitter_us": rt.get("period_jitter_us"), "ok": rt["ok"]}
+    res["real_time"] = {"sim_s": rt_plain["sim_time_s"], "latency_us": rt_plain["latency_us"],
+                        "period_jitter_us": rt_plain.get("period_jitter_us"), "ok": rt_plain["ok"]}
+    res["real_time_logged"] = {"sim_s": rt_logged["sim_time_s"], "latency_us": rt_logged["latency_us"],
+                               "period_jitter_us": rt_logged.get("period_jitter_us"), "ok": rt_logged["ok"]}
     return res
 
 
@@ -209,13 +227,16 @@ def cmd_bench(args) -> int:
     out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
-    out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
+    out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 20.0, 1 if quick else 3))
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
         "lockstep_real_time_factor>=20": out["lockstep"]["real_time_factor"] >= 20,
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
+        "lockstep_factor_with_log>=95%": out["logging_overhead"]["real_time_factor_ratio"] >= 0.95,
+        "real_time_latency_p99_with_log<=105%": out["logging_overhead"]["real_time_latency_p99_ratio"] <= 1.05,
+        "log_bytes_per_flight_minute<=4MB": out["lockstep_logged"]["log_bytes_per_flight_minute"] <= 4_000_000,
     }
     if args.json:
         print_json(out)

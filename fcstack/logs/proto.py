@@ -223,7 +223,7 @@ def to_dict(message) -> dict:
     """The present fields of a decoded message: scalars as Python numbers, repeated fields as lists."""
     out = {}
     for fd, value in message.ListFields():
-        if fd.is_repeated:
+        if fd.is_repeated if hasattr(fd, "is_repeated") else fd.label == fd.LABEL_REPEATED:
             out[fd.name] = list(value)
         else:
             out[fd.name] = value
