@@ -142,11 +142,13 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
                                no_log=log is None, log=str(log) if log else None, quiet=True)
         link = open_link(args.connect)
         t_start = time.monotonic()
+        cpu_start = time.process_time()  # this process: the companion loop and its log writer
         out = fly(link, ctrl, make_reference(load_scenario(scenario).trajectory) if trajectory == "scenario"
                   else make_reference(sc.trajectory), duration_s, vehicle, args, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
                    "attitude_law": "quaternion", "trajectory": sc.trajectory.kind})
+        out["cpu_us_per_sample"] = (time.process_time() - cpu_start) / max(1, out["samples"]) * 1e6
         # Wall time of the flight itself: from the arm to the end, not the start-up before it.
         ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
         out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
@@ -197,6 +199,9 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
         "real_time_factor_ratios": [round(x, 3) for x in ratios],
         "real_time_latency_p99_us": {"without": round(rt_p99, 1), "with": round(rt_p99_log, 1)},
         "real_time_latency_p99_ratio": round(rt_p99_log / rt_p99, 3),
+        # CPU time of the companion process per sample: what logging costs, whatever the machine's load
+        "companion_cpu_us_per_sample": {"without": round(_median([f["cpu_us_per_sample"] for f in plain]), 1),
+                                        "with": round(_median([f["cpu_us_per_sample"] for f in logged]), 1)},
     }
     res["real_time"] = {"sim_s": rt_plain["sim_time_s"], "latency_us": rt_plain["latency_us"],
                         "period_jitter_us": rt_plain.get("period_jitter_us"), "ok": rt_plain["ok"]}
