@@ -119,6 +119,47 @@ def bench_log_write(n: int) -> dict:
     return {k: round(v, 3) for k, v in out.items()}
 
 
+def bench_log_step(n: int) -> dict:
+    """What logging one control step costs, in CPU time of one thread: the loop's taps (on the critical
+    path) and the writer's work (encoding, Foxglove channels, MCAP; done in the loop's idle time).
+    Figures that hold on a loaded machine, unlike the flight ratios of ``bench_loop``."""
+    from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+    from fcstack.runtime.record import Recorder
+
+    vehicle, gains, sc = load_vehicle(), load_gains(), load_scenario("case-b")
+    world, ref = World(vehicle, sc), make_reference(sc.trajectory)
+    ctrl = TlcController(vehicle, gains, sc.control_hz)
+    steps = []
+    for _ in range(n):
+        t = world.t_s
+        nav, r = wire_sample(world.sample()), ref(t)
+        cmd = ctrl.step(nav, r, t)
+        steps.append((nav, r, t, cmd))
+        world.advance(cmd)
+    rx, tx = bytes(range(99)), bytes(range(41))  # a sample's two frames, a command's frame
+    with tempfile.TemporaryDirectory() as tmp:
+        w = FlightLogWriter(Path(tmp) / "step.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0)
+        w._idle_at = time.monotonic() + 3600.0  # keep the writer thread out: all the work via idle_work
+        rec = Recorder(w, True, ctrl)
+        taps = work = 0.0
+        clock = time.thread_time
+        for i, step in enumerate(steps):  # as in a flight: a step's records, then the idle time drains them
+            t0 = clock()
+            rec.raw("rx", 0.0, rx)
+            rec.tap("step", 0.0, step)
+            rec.raw("tx", 0.0, tx)
+            if i % 5 == 0:
+                rec.tap("rpm", 0.0, (i % 4, 4700.0))
+            t1 = clock()
+            while w.idle_work():
+                pass
+            taps += t1 - t0
+            work += clock() - t1
+        w.close()
+    return {"loop_taps_us_per_sample": round(taps / n * 1e6, 2), "writer_work_us_per_sample": round(work / n * 1e6, 2),
+            "samples": n}
+
+
 def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, log: Path | None) -> dict:
     """A real SITL process and the companion loop in this process, over UDP loopback."""
     from fcstack.runtime.flight import fly
@@ -142,13 +183,11 @@ def _flight(lockstep: bool, scenario: str, trajectory: str, duration_s: float, l
                                no_log=log is None, log=str(log) if log else None, quiet=True)
         link = open_link(args.connect)
         t_start = time.monotonic()
-        cpu_start = time.process_time()  # this process: the companion loop and its log writer
         out = fly(link, ctrl, make_reference(load_scenario(scenario).trajectory) if trajectory == "scenario"
                   else make_reference(sc.trajectory), duration_s, vehicle, args, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
                    "attitude_law": "quaternion", "trajectory": sc.trajectory.kind})
-        out["cpu_us_per_sample"] = (time.process_time() - cpu_start) / max(1, out["samples"]) * 1e6
         # Wall time of the flight itself: from the arm to the end, not the start-up before it.
         ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
         out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
@@ -199,9 +238,6 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
         "real_time_factor_ratios": [round(x, 3) for x in ratios],
         "real_time_latency_p99_us": {"without": round(rt_p99, 1), "with": round(rt_p99_log, 1)},
         "real_time_latency_p99_ratio": round(rt_p99_log / rt_p99, 3),
-        # CPU time of the companion process per sample: what logging costs, whatever the machine's load
-        "companion_cpu_us_per_sample": {"without": round(_median([f["cpu_us_per_sample"] for f in plain]), 1),
-                                        "with": round(_median([f["cpu_us_per_sample"] for f in logged]), 1)},
     }
     res["real_time"] = {"sim_s": rt_plain["sim_time_s"], "latency_us": rt_plain["latency_us"],
                         "period_jitter_us": rt_plain.get("period_jitter_us"), "ok": rt_plain["ok"]}
@@ -231,6 +267,7 @@ def cmd_bench(args) -> int:
     out.update(bench_codec(2000 if quick else 20000))
     out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
+    out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 20.0, 1 if quick else 3))
     out["targets"] = {

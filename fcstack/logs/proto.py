@@ -114,8 +114,7 @@ def message_classes(schema_data: bytes) -> dict[str, type]:
 # -- writing ------------------------------------------------------------------------------------------
 
 
-class UnknownKeys(ValueError):
-    """A record had keys its schema does not know; the rest of it was encoded (see ``Encoder.unknown``)."""
+_NONE = type(None)
 
 
 class Encoder:
@@ -137,31 +136,49 @@ class Encoder:
     def encode(self, obj) -> bytes:
         if not isinstance(obj, dict):
             obj = {k: getattr(obj, k) for k in self._order if hasattr(obj, k)}
-        present = tuple(k for k, v in obj.items() if v is not None)
+        if _NONE in map(type, obj.values()):  # (not "None in values": numpy arrays compare elementwise)
+            present = tuple(k for k, v in obj.items() if v is not None)
+        else:
+            present = tuple(obj)
         key = present
         if self._any:
             key += tuple(len(obj[k]) for k in present if k in self._any)
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = self._plan(present, obj)
-        packer, steps, mask = plan
-        args = []
-        for tag, name, count in steps:
-            v = obj[name]
-            args.extend(tag)
-            if count:
-                if len(v) != count:
-                    raise ValueError(f"{self.name}.{name} needs {count} values, got {len(v)}")
-                args.extend(v)
-            else:
-                args.append(v)
+        pack, steps, mask = plan
         try:
-            data = packer.pack(*args)
-        except struct.error as exc:
-            raise ValueError(f"{self.name}: {exc}") from None
+            data = pack(obj)
+        except (ValueError, struct.error) as exc:
+            raise ValueError(self._why(steps, obj, exc)) from None
         if mask:
             return (int.from_bytes(data, "little") & mask).to_bytes(len(data), "little")
         return data
+
+    def _why(self, steps, obj, exc: Exception) -> str:
+        for _, name, count in steps:
+            if count and len(obj[name]) != count:
+                return f"{self.name}.{name} needs {count} values, got {len(obj[name])}"
+        return f"{self.name}: {exc}"
+
+    def _compiled(self, steps: tuple, packer: struct.Struct):
+        """``encode(o) -> bytes`` for one layout: one ``packer.pack`` call with the tags as constants.
+
+        Generated once per layout (a few per channel) because a loop over the fields in Python costs
+        several times the pack itself on every message of the 250 Hz channels.
+        """
+        body, args, lengths = [], [], []
+        for i, (tag, name, count) in enumerate(steps):
+            body.append(f"    v{i} = o[{name!r}]")
+            if count:
+                lengths.append(f"len(v{i}) != {count}")
+            args += [str(t) for t in tag] + [f"*v{i}" if count else f"v{i}"]
+        if lengths:
+            body.append(f"    if {' or '.join(lengths)}:\n        raise ValueError('length')")
+        body.append(f"    return pack({', '.join(args)})")
+        namespace = {"pack": packer.pack}
+        exec(compile("def encode(o):\n" + "\n".join(body) + "\n", f"<{self.name} encoder>", "exec"), namespace)  # noqa: S102 (built from our own schema)
+        return namespace["encode"]
 
     def _plan(self, present: tuple, obj) -> tuple:
         fmt = ["<"]
@@ -191,15 +208,16 @@ class Encoder:
                 count = 1
             if code == "f":
                 float_at.append((struct.calcsize("".join(fmt)) - 4 * count, count))
+        packer = struct.Struct("".join(fmt))
         mask = 0
         if float_at:
-            packer = struct.Struct("".join(fmt))
             mask = (1 << (8 * packer.size)) - 1
             for offset, count in float_at:
                 for i in range(count):
                     shift = 8 * (offset + 4 * i)
                     mask &= ~((0xFFFFFFFF & ~_FLOAT_MASK) << shift)
-        return struct.Struct("".join(fmt)), tuple(steps), mask
+        steps = tuple(steps)
+        return self._compiled(steps, packer), steps, mask
 
 
 def _varint(n: int) -> tuple[int, ...]:

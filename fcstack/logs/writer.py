@@ -170,6 +170,8 @@ class FlightLogWriter:
                 self._encoders[cid] = Encoder(PROTO_MESSAGES[spec.topic])
             elif spec.topic in RAW_TOPICS.values():
                 self._raw.add(cid)
+        # The SDK channel's own log(), without the Python wrapper's per-call checks (bytes are ours).
+        self._logs = [channel.base.log for channel in self._channels]
         self._mcap.flush()  # a truncated file keeps its metadata and attachments
         self._file.check()
         return codes
@@ -389,7 +391,7 @@ class FlightLogWriter:
                         + ", ".join(names), {"topic": self._topic_of[cid], "keys": names}, when)
 
     def _put(self, cid: int, log_time_ns: int, data: bytes) -> None:
-        self._channels[cid].log(data, log_time=log_time_ns)
+        self._logs[cid](data, log_time_ns)
         self._written += 1
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
 
