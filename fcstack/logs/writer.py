@@ -65,8 +65,8 @@ class FlightLogWriter:
 
     ``path=None``: no file; the records only reach other sinks of ``context`` (a live view's server).
 
-    The time base ("lockstep: log time = navigation sample time" or "real time: monotonic clock", see
-    ``schema.TIME_BASE_*``) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
+    The time base (how log time was taken: ``schema.TIME_BASE_LOCKSTEP`` or ``TIME_BASE_REAL_TIME``,
+    both UTC) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
     ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
     ``foxglove=False`` leaves out the ``/foxglove/*`` channels derived from the flight's records.
     """
@@ -101,6 +101,8 @@ class FlightLogWriter:
             codes = self._start(own, records, blobs)
         except (OSError, RuntimeError) as exc:  # the MCAP writer reports I/O errors as RuntimeError
             exc = self._file.error or exc
+            with contextlib.suppress(Exception):  # a writer left to the garbage collector may outlive Python
+                self._mcap.close()
             with contextlib.suppress(OSError):
                 self._file.close()
                 if not overwrite:
