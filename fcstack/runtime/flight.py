@@ -60,11 +60,10 @@ def open_flight_log(args, kind, config, attachments, lockstep):
 
 def open_views(args, writer, lockstep: bool, kind: str, controller=None):
     """The live view (``--foxglove``) and the status line (unless ``--quiet``) of a run; either may be None."""
-    from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME
     from fcstack.runtime.live import LiveViewError, open_live_view, open_status_line
 
     try:
-        live = open_live_view(args, writer, TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME, kind)
+        live = open_live_view(args, writer, lockstep, kind)  # imports the log package only when asked
     except LiveViewError as e:
         raise UsageError(str(e)) from None
     return live, open_status_line(args, f"fcstack {kind}", controller)

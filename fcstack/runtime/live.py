@@ -71,11 +71,13 @@ class LiveView:
         return self.sink.close() if self.own_sink else None
 
 
-def open_live_view(args, writer, time_base: str, kind: str) -> LiveView | None:
+def open_live_view(args, writer, lockstep: bool, kind: str) -> LiveView | None:
     address = getattr(args, "foxglove", None)
     if not address:
         return None
-    view = LiveView(address, writer, time_base, name=f"fcstack {kind}")
+    from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME
+
+    view = LiveView(address, writer, TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME, name=f"fcstack {kind}")
     print(f"fcstack {kind}: live view on {view.address} (Foxglove: Open connection, Foxglove WebSocket)",
           file=sys.stderr, flush=True)
     return view
