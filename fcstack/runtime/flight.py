@@ -69,6 +69,15 @@ def open_views(args, writer, lockstep: bool, kind: str, controller=None):
     return live, open_status_line(args, f"fcstack {kind}", controller)
 
 
+def check_views(args) -> None:
+    from fcstack.runtime.live import LiveViewError, check_view_options
+
+    try:
+        check_view_options(args)
+    except LiveViewError as e:
+        raise UsageError(str(e)) from None
+
+
 def close_views(live, status) -> None:
     if status is not None:
         status.close()
@@ -112,6 +121,7 @@ def format_summary(title: str, d: dict, indent: str = "  ") -> str:
 
 
 def cmd_sitl(args) -> int:
+    check_views(args)
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
     signing = signing_from_args(args.signing_key)
     link = open_transport(args.listen)
@@ -165,6 +175,7 @@ def cmd_fly(args) -> int:
 
 def run_fly(args) -> dict:
     """Everything ``fcstack fly`` does but printing the summary, which it returns."""
+    check_views(args)
     vehicle, gains = load_vehicle(args.vehicle), load_gains(args.gains)
     trajectory = load_trajectory(args.trajectory)
     if trajectory.kind == "pitch-sine":
@@ -266,6 +277,7 @@ def _drain(link, comp) -> None:
 
 
 def cmd_demo(args) -> int:
+    check_views(args)
     load_scenario(args.scenario)  # fail early on a bad name
     out = Path(args.out or Path("flights") / time.strftime("demo-%Y%m%d-%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)

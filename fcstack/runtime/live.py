@@ -33,6 +33,12 @@ def add_view_options(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no status line on stderr during the run")
 
 
+def check_view_options(args) -> None:
+    """Refuse a bad ``--foxglove`` address before anything starts (LiveViewError)."""
+    if getattr(args, "foxglove", None):
+        parse_address(args.foxglove)
+
+
 def parse_address(text: str) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
     if not sep or not host:

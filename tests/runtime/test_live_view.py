@@ -178,3 +178,20 @@ def test_idle_work_runs_between_polls_and_never_before_waiting_input():
     idle = IdleWork(link, work)
     assert idle.recv(0.01) == b"" and len(pieces) == 3
     assert link.calls[-1] > 0.0  # the work done, it waits for the rest of the timeout
+
+
+@pytest.mark.process
+@pytest.mark.parametrize("command", ["fly", "sitl", "demo"])
+def test_a_bad_foxglove_address_is_refused_before_anything_starts(command, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, "-m", "fcstack", command, "--foxglove", "host:http", "--no-log"][:-1]
+                       + (["--no-log"] if command != "demo" else ["--out", str(tmp_path / "d")]),
+                       capture_output=True, text=True, cwd=tmp_path, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(root)})
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == ["fcstack: error: --foxglove host:http: expected HOST:PORT or PORT"]
+    assert not (tmp_path / "d").exists()
