@@ -105,7 +105,7 @@ def format_info(d: dict) -> str:
     lines.append("channels")
     for topic, c in d["channels"].items():
         rate = "" if c["rate_hz"] is None else f"{c['rate_hz']:8.1f} Hz"
-        lines.append(f"  {topic:<14} {c['count']:>9}  {rate}".rstrip())
+        lines.append(f"  {topic:<24} {c['count']:>9}  {rate}".rstrip())
     for title in ("vehicle", "gains", "scenario"):
         record = d[title]
         if not record:
