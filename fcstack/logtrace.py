@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import math
 
-from fcstack.logs import read_log
+from fcstack.logs import LogError, read_log
 from fcstack.quat import attitude_error_xi
 from fcstack.sim import Trace
 
 
 def trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
+    """See ``_trace_from_log``; a damaged or incomplete record is a one-line LogError."""
+    try:
+        return _trace_from_log(path)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise LogError(f"{path}: a record is damaged or incomplete ({type(exc).__name__}: {exc})") from None
+
+
+def _trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
     """(trace, measured_rpm as (t, [4 lists of rad/s]) or None, the log's run metadata).
 
     A flight log gives the navigation samples it received (``/nav``) with its references and

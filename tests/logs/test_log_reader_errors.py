@@ -164,3 +164,7 @@ def test_damaged_protobuf_messages_read_as_undecodable_and_replay_refuses_cleanl
     with pytest.raises(LogError) as exc:
         replay(path)
     assert "hostile.mcap" in _one_line(exc)
+    from fcstack.logtrace import trace_from_log
+
+    with pytest.raises(LogError, match="damaged or incomplete"):
+        trace_from_log(path)
