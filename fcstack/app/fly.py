@@ -7,7 +7,18 @@ import json
 import time
 from dataclasses import dataclass
 
-from fcstack.app.common import Progress, no_progress, open_flight_log, open_transport, signing_from_file
+from fcstack.app.common import (
+    Progress,
+    check_foxglove,
+    idle_link,
+    join_taps,
+    no_progress,
+    open_flight_log,
+    open_live_view,
+    open_transport,
+    signing_from_file,
+    status_line,
+)
 from fcstack.config import load_gains, load_trajectory, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.controller import Controller
@@ -17,6 +28,7 @@ from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.runtime.companion import Companion, FlightState
+from fcstack.runtime.live import LiveViewError
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.runtime.record import Recorder
 from fcstack.trajectory import make_reference
@@ -43,10 +55,14 @@ class FlyOptions:
     gains: str | None = None
     log: str | None = None
     no_log: bool = False
+    foxglove: str | None = None  # HOST:PORT: stream the flight live to Foxglove
+    quiet: bool = False  # no status line
 
 
-def run_fly(opts: FlyOptions, progress: Progress = no_progress) -> dict:
-    """Everything ``fcstack fly`` does but printing the summary, which it returns."""
+def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
+    """Everything ``fcstack fly`` does but printing the summary, which it returns. ``status``: where the
+    status line goes during the flight, a few times a second (unless ``opts.quiet``)."""
+    check_foxglove(opts.foxglove)
     vehicle, gains = load_vehicle(opts.vehicle), load_gains(opts.gains)
     trajectory = load_trajectory(opts.trajectory)
     if trajectory.kind == "pitch-sine":
@@ -73,18 +89,21 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress) -> dict:
                 "control_hz": opts.rate_hz, "structure": controller.structure, "mode": "position",
                 "attitude_law": "quaternion", "duration_s": duration},
                connect=opts.connect, lockstep=opts.lockstep, wait_s=opts.wait_s, log=opts.log,
-               no_log=opts.no_log, progress=progress)
+               no_log=opts.no_log, progress=progress, foxglove=opts.foxglove, status=None if opts.quiet else status)
 
 
 def fly(link: Transport, controller: Controller, reference, duration_s: float, vehicle: Vehicle,
         signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
-        wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress) -> dict:
-    """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link."""
+        wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress,
+        foxglove: str | None = None, status: Progress | None = None) -> dict:
+    """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link.
+
+    ``foxglove``: a live view's address; ``status``: where the status line goes (None: no status line)."""
     codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD, datagrams=link.datagrams)
     comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
                      lockstep=lockstep, nav_limits=vehicle.nav_limits)
     stats = LoopStats()
-    writer = rec = None
+    writer = rec = live = None
     t_start = time.monotonic()
     next_status = t_start + STATUS_EVERY_S
     try:
@@ -108,11 +127,15 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             progress(f"board found ({'lockstep' if comp.lockstep else 'real time'}); arming")
             # The log is opened once the mode is known: its time base depends on it.
             writer = open_flight_log(log, no_log, "fly", config, attachments, comp.lockstep)
-            if writer is not None:
-                rec = Recorder(writer, comp.lockstep, controller)
-                comp.tap = rec
-            run(link, comp, raw_tap=rec.raw if rec else None, stats=stats,
+            live = open_live_view(foxglove, writer, comp.lockstep, "fly", progress)
+            sink = live.sink if live else writer
+            if sink is not None:
+                rec = Recorder(sink, comp.lockstep, controller)
+            comp.tap = join_taps(rec, status_line(status, controller))
+            run(idle_link(link, sink), comp, raw_tap=rec.raw if rec else None, stats=stats,
                 spin_s=LOCKSTEP_SPIN_S if comp.lockstep else 0.0)
+    except LiveViewError:  # the server could not start, before the arm: bad input, not a failed flight
+        raise
     except KeyboardInterrupt:
         comp.abort(time.monotonic(), "interrupted")
         _drain(link, comp)
@@ -128,6 +151,8 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         link.close()
         if rec is not None:
             rec.link(time.monotonic(), comp.codec.counters.as_dict())
+        if live is not None:
+            live.close()
         if writer is not None:
             writer.close()
     out = comp.summary()

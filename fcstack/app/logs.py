@@ -1,4 +1,5 @@
-"""``fcstack log info``, ``fcstack replay`` and ``fcstack plot``: what a log holds, replaying it, drawing it."""
+"""``fcstack log info``, ``fcstack log export``, ``fcstack replay`` and ``fcstack plot``: what a log holds,
+the log for other tools, replaying it, drawing it."""
 
 from __future__ import annotations
 
@@ -7,12 +8,25 @@ from pathlib import Path
 from fcstack import plots
 from fcstack.core.errors import InputError
 from fcstack.logs import LogError, log_info
+from fcstack.logs.export import export_csv, export_tlog
 from fcstack.logtrace import trace_from_log
 from fcstack.replay import replay
 
 
 def info(path: str) -> dict:
     return log_info(path)
+
+
+def export(path: str, tlog: str | None = None, csv: str | None = None) -> dict:
+    """The raw MAVLink as a tlog and/or the main channels as CSV: ``{"tlog": counts, "csv": [files]}``."""
+    if not tlog and not csv:
+        raise InputError("log export: give --tlog OUT, --csv DIR or both")
+    out: dict = {}
+    if tlog:
+        out["tlog"] = export_tlog(path, tlog)
+    if csv:
+        out["csv"] = [str(p) for p in export_csv(path, csv)]
+    return out
 
 
 def replay_log(path: str, gains: str | None = None, structure: str | None = None, out: str | None = None) -> dict:

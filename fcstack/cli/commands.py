@@ -9,18 +9,16 @@ from fcstack.app.board import BoardOptions, run_board
 from fcstack.app.case import CaseOptions, run_case_command
 from fcstack.app.demo import DemoOptions, run_demo
 from fcstack.app.fly import FlyOptions, run_fly
-from fcstack.app.logs import info, plot_log, replay_log
+from fcstack.app.logs import export, info, plot_log, replay_log
 from fcstack.app.sitl import SitlOptions, run_sitl
+from fcstack.cli.console import Console
 from fcstack.cli.output import format_case, format_summary, print_json
 from fcstack.logs import format_info
 from fcstack.replay import format_replay
 
 
 def progress_to_stderr(command: str):
-    def say(text: str) -> None:
-        print(f"fcstack {command}: {text}", file=sys.stderr, flush=True)
-
-    return say
+    return Console(command).progress
 
 
 def report(summary: dict, as_json: bool, title: str) -> int:
@@ -43,23 +41,36 @@ def cmd_case(args) -> int:
 
 
 def cmd_sitl(args) -> int:
-    summary = run_sitl(SitlOptions(args.listen, args.lockstep, args.duration, args.signing_key, args.ready_file,
-                                   args.vehicle, args.scenario, args.log, args.no_log), progress_to_stderr("sitl"))
+    console = Console("sitl")
+    try:
+        summary = run_sitl(SitlOptions(args.listen, args.lockstep, args.duration, args.signing_key, args.ready_file,
+                                       args.vehicle, args.scenario, args.log, args.no_log, args.foxglove, args.quiet),
+                           console.progress, console.status)
+    finally:
+        console.close()
     return report(summary, args.json, "fcstack sitl summary")
 
 
 def cmd_fly(args) -> int:
-    summary = run_fly(FlyOptions(args.connect, args.trajectory, args.duration, args.rate, args.structure,
-                                 args.lockstep, args.wait, args.signing_key, args.vehicle, args.gains, args.log,
-                                 args.no_log), progress_to_stderr("fly"))
+    console = Console("fly")
+    try:
+        summary = run_fly(FlyOptions(args.connect, args.trajectory, args.duration, args.rate, args.structure,
+                                     args.lockstep, args.wait, args.signing_key, args.vehicle, args.gains, args.log,
+                                     args.no_log, args.foxglove, args.quiet), console.progress, console.status)
+    finally:
+        console.close()
     if not summary["ok"]:
         print(f"fcstack fly: {summary['reason']}", file=sys.stderr)
     return report(summary, args.json, "fcstack fly summary")
 
 
 def cmd_demo(args) -> int:
-    result = run_demo(DemoOptions(args.out, args.scenario, args.duration, args.real_time, not args.no_plots),
-                      progress_to_stderr("demo"))
+    console = Console("demo")
+    try:
+        result = run_demo(DemoOptions(args.out, args.scenario, args.duration, args.real_time, not args.no_plots,
+                                      args.foxglove, args.quiet), console.progress, console.status)
+    finally:
+        console.close()
     fly = result["fly"]
     if not fly["ok"]:
         print(f"fcstack demo: {fly['reason']}", file=sys.stderr)
@@ -82,6 +93,14 @@ def cmd_board(args) -> int:
 
 
 def cmd_log(args) -> int:
+    if args.log_command == "export":
+        result = export(args.file, args.tlog, args.csv)
+        if "tlog" in result:
+            t = result["tlog"]
+            print(f"{t['tlog']}: {t['frames_rx']} frames received, {t['frames_tx']} sent")
+        for path in result.get("csv", ()):
+            print(path)
+        return 0
     d = info(args.file)
     if args.json:
         print_json(d)

@@ -8,6 +8,7 @@ from fcstack import __version__
 from fcstack.app.fly import DEFAULT_PORT
 from fcstack.config import SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
+from fcstack.runtime.live import DEFAULT_FOXGLOVE
 
 
 def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
@@ -22,6 +23,13 @@ def _add_log(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--log", metavar="FILE", help="MCAP flight log to write (default: ./flights/<time>-<kind>.mcap)")
     g.add_argument("--no-log", action="store_true", help="write no flight log")
+
+
+def _add_view(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--foxglove", nargs="?", const=DEFAULT_FOXGLOVE, metavar="HOST:PORT",
+                   help=f"stream the flight live to Foxglove over WebSocket (default address {DEFAULT_FOXGLOVE}; "
+                   "in Foxglove: Open connection, Foxglove WebSocket, ws://HOST:PORT)")
+    p.add_argument("--quiet", action="store_true", help="no status line on stderr during the run")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
     _add_config(p)
     _add_log(p)
+    _add_view(p)
 
     p = sub.add_parser("fly", help="fly a trajectory with the TLC controller over MAVLink",
                        description="The companion stack: heartbeats, arms, runs the TLC cascade on each "
@@ -86,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     _add_config(p, scenario=False)
     _add_log(p)
+    _add_view(p)
 
     p = sub.add_parser("demo", help="the main job: a Case B spiral flown over MAVLink against the SITL",
                        description="Starts `fcstack sitl` in lockstep on a free loopback port, flies the Case B "
@@ -97,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--real-time", action="store_true", help="run the SITL in real time instead of lockstep")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    _add_view(p)
 
     p = sub.add_parser("board", help="board emulator on a pty or serial port",
                        description="The bundled plant as a flight-controller board on a serial line: a new "
@@ -137,6 +148,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "gains, events (arm, disarm, watchdogs, rejected input) and whether it is complete.")
     q.add_argument("file", help="MCAP flight log")
     q.add_argument("--json", action="store_true", help="print one JSON object")
+    q = lsub.add_parser("export", help="write the raw MAVLink as a .tlog, the main channels as CSV",
+                        description="Export a flight log: --tlog writes a standard timestamped MAVLink telemetry "
+                        "log (both directions; mavlogdump.py, MAVExplorer, QGroundControl and Mission Planner read "
+                        "it); --csv writes one CSV per main channel (/nav, /reference, /control, ...).")
+    q.add_argument("file", help="MCAP flight log")
+    q.add_argument("--tlog", metavar="OUT", help="telemetry log to write (never overwritten)")
+    q.add_argument("--csv", metavar="DIR", help="folder for the CSV files")
 
     p = sub.add_parser("replay", help="replay a flight log through the controller and compare",
                        description="Feed the logged navigation samples and references through the controller "

@@ -1,8 +1,11 @@
 """Flight log writer: the control loop enqueues, a background thread encodes and writes MCAP.
 
-The caller's ``write`` only appends a tuple to a deque (well under a microsecond); JSON encoding,
-compression and file I/O run on the writer thread. Objects handed to ``write`` are encoded later, so
-pass values that are not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
+The caller's ``write`` only appends a tuple to a deque (well under a microsecond); encoding (struct-
+packed protobuf, about 2 us a message), the Foxglove channels, compression and file I/O run on the
+writer thread. The MCAP container is written by ``foxglove-sdk``'s writer (Rust: about 1 us a message
+against 10 us for the pure-Python ``mcap`` writer, which matters because the writer thread shares the
+GIL with the control loop). Objects handed to ``write`` are encoded later, so pass values that are
+not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
 
 Crash safety: metadata and attachments are written and flushed before the first message, and complete
 chunks are flushed every ``flush_interval_s`` (0.25 s), so a killed process loses at most that much plus
@@ -21,14 +24,24 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Self
 
-from mcap.writer import CompressionType, Writer
+import foxglove
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
-from fcstack import __version__
 from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.schema import CHANNELS, EVENT_KINDS, META_FCSTACK, PROFILE, RAW_TOPICS
+from fcstack.logs.proto import Encoder, mavlink_bytes
+from fcstack.logs.scene import FoxgloveScene
+from fcstack.logs.schema import (
+    CHANNELS,
+    EVENT_KINDS,
+    FOXGLOVE_TOPICS,
+    META_FCSTACK,
+    PROFILE,
+    PROTO_MESSAGES,
+    RAW_TOPICS,
+)
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
 
@@ -37,6 +50,8 @@ _CHUNK_SIZE = 4 << 20  # chunks are closed by the flush timer; this only bounds 
 # wait for the GIL until the 5 ms switch interval forces a handover; with them, about 8 x 15 us.
 _YIELD_EVERY = 8
 _MAX_ERROR_EVENTS = 10
+_IDLE_GRACE_S = 0.2  # the writer thread takes over when the loop has offered no idle time for this long
+_IDLE_BACKLOG = 20_000  # ... or when this many messages wait (a loop that is idle too rarely)
 _U64 = 1 << 64
 
 
@@ -44,7 +59,7 @@ _U64 = 1 << 64
 class LogStats:
     """What ``close()`` reports: every enqueued message is either written or counted here."""
 
-    path: Path
+    path: Path | None  # None for a writer without file (live view only)
     messages: int  # written, including the writer's own events
     dropped: int  # refused because the queue was full, or left behind by a failed writer
     encode_errors: int  # messages that could not be encoded (reported in /events)
@@ -56,14 +71,17 @@ class LogStats:
 class FlightLogWriter:
     """Write one flight log. ``metadata`` maps record names to string maps, ``attachments`` names to bytes.
 
-    The time base ("lockstep: log time = navigation sample time" or "real time: monotonic clock", see
-    ``schema.TIME_BASE_*``) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
+    ``path=None``: no file; the records only reach other sinks of ``context`` (a live view's server).
+
+    The time base (how log time was taken: ``schema.TIME_BASE_LOCKSTEP`` or ``TIME_BASE_REAL_TIME``,
+    both UTC) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
     ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
+    ``foxglove=False`` leaves out the ``/foxglove/*`` channels derived from the flight's records.
     """
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | None,
         metadata: Mapping[str, Mapping[str, str]] | None = None,
         attachments: Mapping[str, bytes | str] | None = None,
         *,
@@ -74,13 +92,14 @@ class FlightLogWriter:
         flush_interval_s: float = 0.25,
         poll_s: float = 0.01,
         float_digits: int | None = None,
+        foxglove: bool = True,
     ) -> None:
-        self.path = Path(path)
+        self.path = None if path is None else Path(path)
         records = stringify(metadata or {})
         own = fcstack_record(records.pop(META_FCSTACK, {}), time_base, command_line)
         blobs = _attachment_bytes(attachments or {})
         try:
-            self._file = open(self.path, "wb" if overwrite else "xb")  # noqa: SIM115 (lives until close)
+            self._file = _File(_open(self.path, overwrite))
         except FileExistsError:
             raise LogError(f"{self.path}: file exists; a flight log is never overwritten") from None
         except OSError as exc:
@@ -88,22 +107,32 @@ class FlightLogWriter:
 
         try:
             codes = self._start(own, records, blobs)
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:  # the MCAP writer reports I/O errors as RuntimeError
+            exc = self._file.error or exc
+            with contextlib.suppress(Exception):  # a writer left to the garbage collector may outlive Python
+                self._mcap.close()
             with contextlib.suppress(OSError):
                 self._file.close()
                 if not overwrite:
                     self.path.unlink()
             raise LogError(f"cannot write log {self.path}: {exc.strerror or exc}") from None
 
-        self._codes = codes
+        self._codes = {t: c for t, c in codes.items() if t not in FOXGLOVE_TOPICS}  # written by the scene only
+        self._scene_codes = {t: codes[t] for t in FOXGLOVE_TOPICS}
+        self._scene = FoxgloveScene() if foxglove else None
+        self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events")} if foxglove else {}
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
         self._queue: deque = deque()
         self._limit = int(queue_limit)
         self._dropped = dict.fromkeys(codes.values(), 0)
-        self._sequence = dict.fromkeys(codes.values(), 0)
         self._written = 0
+        self._lock = threading.Lock()  # one drainer at a time: the loop's idle time or the writer thread
+        self._idle_at = 0.0  # when the loop last offered idle time
+        self._next_flush = time.monotonic() + float(flush_interval_s)
+        self._flushed = 0  # messages known to be in the file (written before the last good flush)
+        self._lost_buffered = 0
         self._encode_errors = 0
         self._last_time_ns = 0
         self._error = ""
@@ -121,27 +150,40 @@ class FlightLogWriter:
         self, own: dict[str, str], records: dict[str, dict[str, str]], blobs: dict[str, bytes]
     ) -> dict:
         """Header, metadata, attachments and channels, flushed before any message."""
-        self._mcap = Writer(self._file, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self._mcap.start(profile=PROFILE, library=f"fcstack {__version__}")
-        self._mcap.add_metadata(META_FCSTACK, own)
+        self.context = foxglove.Context()  # a live view may add a WebSocket server to it
+        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=_CHUNK_SIZE, profile=PROFILE)
+        self._mcap = _NoFile() if self.path is None else foxglove.open_mcap(
+            self._file, context=self.context, writer_options=options)
+        self._file.check()
+        self._mcap.write_metadata(META_FCSTACK, own)
         for name, record in records.items():
-            self._mcap.add_metadata(name, record)
+            self._mcap.write_metadata(name, record)
         created_ns = time.time_ns()
         for name, data in blobs.items():
-            self._mcap.add_attachment(created_ns, 0, name, media_type(name), data)
+            self._mcap.attach(log_time=created_ns, create_time=created_ns, name=name, media_type=media_type(name),
+                              data=data)
+        self._channels: list[foxglove.Channel] = []
         self._topic_of: dict[int, str] = {}
         self._json: set[int] = set()
+        self._encoders: dict[int, Encoder] = {}
+        self._raw: set[int] = set()
         codes: dict[str, int] = {}
-        for spec in CHANNELS:
-            schema_id = 0
-            if spec.schema is not None:
-                schema_id = self._mcap.register_schema(spec.schema_name, "jsonschema", spec.schema_bytes())
-            cid = self._mcap.register_channel(spec.topic, spec.message_encoding, schema_id)
+        for cid, spec in enumerate(CHANNELS):
+            schema = foxglove.Schema(name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_bytes())
+            self._channels.append(foxglove.Channel(spec.topic, message_encoding=spec.message_encoding, schema=schema,
+                                                   context=self.context))
             codes[spec.topic] = cid
             self._topic_of[cid] = spec.topic
             if spec.message_encoding == "json":
                 self._json.add(cid)
+            elif spec.topic in PROTO_MESSAGES:
+                self._encoders[cid] = Encoder(PROTO_MESSAGES[spec.topic])
+            elif spec.topic in RAW_TOPICS.values():
+                self._raw.add(cid)
+        # The SDK channel's own log(), without the Python wrapper's per-call checks (bytes are ours).
+        self._logs = [channel.base.log for channel in self._channels]
         self._mcap.flush()  # a truncated file keeps its metadata and attachments
+        self._file.check()
         return codes
 
     # -- caller side: cheap, no encoding, never blocks ------------------------------------------
@@ -203,13 +245,13 @@ class FlightLogWriter:
             left = len(self._queue)  # only a failed writer, or a write racing close, leaves any
             self._queue.clear()
             try:
-                size = self.path.stat().st_size
+                size = 0 if self.path is None else self.path.stat().st_size
             except OSError:
                 size = 0
             self._stats = LogStats(
                 path=self.path,
                 messages=self._written,
-                dropped=sum(self._dropped.values()) + left,
+                dropped=sum(self._dropped.values()) + left + self._lost_buffered,
                 encode_errors=self._encode_errors,
                 size_bytes=size,
                 complete=not self._error,
@@ -225,32 +267,79 @@ class FlightLogWriter:
 
     # -- writer thread ---------------------------------------------------------------------------
 
+    # -- draining: in the control loop's idle time, else on the writer thread --------------------
+
+    def idle_work(self) -> bool:
+        """Encode and write one queued message, or flush if a flush is due; False if there was nothing to do.
+
+        The control loop calls this while it waits for its next input (``fcstack.runtime.idle``): the
+        work then never competes with a step for the GIL, and a step that arrives meanwhile waits
+        for one message (a few microseconds), not for a writer thread's time slice. The writer
+        thread keeps doing the work whenever the loop has not (other callers, a loop never idle).
+        """
+        if self._limit == 0 or not self._lock.acquire(blocking=False):
+            return False
+        try:
+            self._idle_at = time.monotonic()
+            if self._idle_at >= self._next_flush:
+                self._flush(self._idle_at)
+                return True
+            q = self._queue
+            if not q:
+                return False
+            self._add(*q[0])
+            q.popleft()
+            return True
+        except Exception as exc:  # noqa: BLE001 (the flight goes on; the failure is reported by close())
+            self._fail(exc)
+            return False
+        finally:
+            self._lock.release()
+
+    def _flush(self, now: float) -> None:
+        self._mcap.flush()
+        self._file.check()
+        self._flushed = self._written
+        self._next_flush = now + self._flush_interval_s
+
     def _run(self) -> None:
         try:
-            next_flush = time.monotonic() + self._flush_interval_s
             while not self._stop.is_set():
-                self._drain()
                 now = time.monotonic()
-                if now >= next_flush:
-                    time.sleep(0)  # the flush holds the GIL for about 1 ms: start it with a fresh slice
-                    self._mcap.flush()
-                    next_flush = now + self._flush_interval_s
+                # Leave the work to the loop's idle time while it keeps up; take over when it does not.
+                if now - self._idle_at > _IDLE_GRACE_S or len(self._queue) > _IDLE_BACKLOG:
+                    with self._lock:
+                        self._drain()
+                        if time.monotonic() >= self._next_flush:
+                            self._flush(time.monotonic())
                 self._stop.wait(self._poll_s)
-            self._drain()
-            self._write_summary_event()
-            self._mcap.finish()
-            self._file.close()
-        except Exception as exc:  # noqa: BLE001 (disk full, file gone: report via error/close(), keep flying)
-            self._error = f"writing {self.path} failed: {type(exc).__name__}: {exc}"
-            self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
-            with contextlib.suppress(OSError, ValueError):
+            with self._lock:
+                self._drain()
+                self._write_summary_event()
+                self._mcap.close()
+                self._file.check()
                 self._file.close()
+        except Exception as exc:  # noqa: BLE001 (disk full, file gone: report via error/close(), keep flying)
+            self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        exc = self._file.error or exc
+        detail = (exc.strerror or exc) if isinstance(exc, OSError) else exc
+        self._error = f"writing {self.path} failed: {type(exc).__name__}: {detail}"
+        # What the MCAP writer buffered since its last good flush is lost with the file: count it so.
+        self._lost_buffered = self._written - self._flushed
+        self._written = self._flushed
+        self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
+        with contextlib.suppress(Exception):
+            self._mcap.close()
+        with contextlib.suppress(OSError, ValueError):
+            self._file.close()
 
     def _drain(self) -> None:
         q = self._queue
         pop = q.popleft
         n = 0
-        while q:
+        while q and self._limit:
             self._add(*q[0])
             pop()  # only once written: after a failure the message still counts as dropped
             n += 1
@@ -268,8 +357,16 @@ class FlightLogWriter:
             if cid == self._events_id and type(obj) is tuple:
                 kind, text, fields = obj
                 obj = {"kind": kind, "text": text, "fields": fields}
-            data = to_json_bytes(obj, self._float_digits) if cid in self._json else _as_bytes(obj)
-        except (TypeError, ValueError, OverflowError, RecursionError) as exc:
+            encoder = self._encoders.get(cid)
+            if encoder is not None:
+                data = encoder.encode(obj)
+                if encoder.unknown:
+                    self._report_unknown(cid, encoder, when)
+            elif cid in self._json:
+                data = to_json_bytes(obj, self._float_digits)
+            else:
+                data = mavlink_bytes(_as_bytes(obj))
+        except (TypeError, ValueError, OverflowError, RecursionError, KeyError) as exc:
             self._encode_errors += 1
             if self._encode_errors <= _MAX_ERROR_EVENTS:
                 self._own_event(
@@ -280,11 +377,31 @@ class FlightLogWriter:
                 )
             return
         self._put(cid, log_time_ns, data)
+        topic = self._scene_of.get(cid)
+        if topic is not None:
+            self._add_scene(topic, log_time_ns, obj)
+
+    def _add_scene(self, topic: str, log_time_ns: int, obj) -> None:
+        try:
+            derived = self._scene.feed(topic, log_time_ns, obj)
+        except Exception as exc:  # noqa: BLE001 (derived view data: a failure costs it, never the flight's records)
+            self._encode_errors += 1
+            if self._encode_errors <= _MAX_ERROR_EVENTS:
+                self._own_event("error", f"cannot derive Foxglove messages from {topic}: {exc}", {"topic": topic},
+                                log_time_ns)
+            return
+        codes = self._scene_codes
+        for fox_topic, t, data in derived:
+            self._put(codes[fox_topic], t, data)
+
+    def _report_unknown(self, cid: int, encoder: Encoder, when: int) -> None:
+        names = sorted(encoder.unknown)
+        encoder.unknown.clear()
+        self._own_event("error", f"{self._topic_of[cid]}: keys not in the {encoder.name} schema were not logged: "
+                        + ", ".join(names), {"topic": self._topic_of[cid], "keys": names}, when)
 
     def _put(self, cid: int, log_time_ns: int, data: bytes) -> None:
-        seq = self._sequence[cid]
-        self._sequence[cid] = (seq + 1) & 0xFFFFFFFF
-        self._mcap.add_message(cid, log_time_ns, data, log_time_ns, seq)
+        self._logs[cid](data, log_time_ns)
         self._written += 1
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
 
@@ -303,6 +420,73 @@ class FlightLogWriter:
                 text,
                 {"dropped": total, "dropped_by_topic": dropped, "encode_errors": self._encode_errors},
             )
+
+
+def _open(path: Path | None, overwrite: bool):
+    if path is None:
+        return _NoFile()
+    return open(path, "wb" if overwrite else "xb")  # noqa: SIM115 (lives until close)
+
+
+class _NoFile:
+    """No file: the writer only feeds its channels' other sinks (a live view's WebSocket server)."""
+
+    def write(self, data) -> int:
+        return len(data)
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return 0
+
+    def tell(self) -> int:
+        return 0
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def write_metadata(self, name, record) -> None:
+        pass
+
+    def attach(self, **kwargs) -> None:
+        pass
+
+
+class _File:
+    """The log file as the MCAP writer sees it: the first I/O error is kept, since the writer only logs it."""
+
+    def __init__(self, f):
+        self._f = f
+        self.error: OSError | None = None
+
+    def _io(self, fn, *args):
+        if self.error is not None:
+            raise self.error
+        try:
+            return fn(*args)
+        except OSError as exc:
+            self.error = exc
+            raise
+
+    def write(self, data) -> int:
+        return self._io(self._f.write, data)
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._io(self._f.seek, offset, whence)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def flush(self) -> None:
+        self._io(self._f.flush)
+
+    def check(self) -> None:
+        if self.error is not None:
+            raise self.error
+
+    def close(self) -> None:
+        self._f.close()
 
 
 def _attachment_bytes(attachments: Mapping[str, bytes | str]) -> dict[str, bytes]:
