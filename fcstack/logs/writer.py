@@ -143,7 +143,9 @@ class FlightLogWriter:
     ) -> dict:
         """Header, metadata, attachments and channels, flushed before any message."""
         self.context = foxglove.Context()  # a live view may add a WebSocket server to it
-        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=_CHUNK_SIZE, profile=PROFILE)
+        # Single-threaded compression: zstd's worker threads would take the cores the loop and the SITL use.
+        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=_CHUNK_SIZE, profile=PROFILE,
+                                   compression_threads=0)
         self._mcap = _NoFile() if self.path is None else foxglove.open_mcap(
             self._file, context=self.context, writer_options=options)
         self._file.check()
@@ -267,7 +269,10 @@ class FlightLogWriter:
         The control loop calls this while it waits for its next input (``fcstack.runtime.idle``): the
         work then never competes with a step for the GIL, and a step that arrives meanwhile waits
         for one message (a few microseconds), not for a writer thread's time slice. The writer
-        thread keeps doing the work whenever the loop has not (other callers, a loop never idle).
+        thread keeps doing the work whenever the loop has not (other callers, a loop never idle). The
+        flush is here too: the SDK compresses and writes a chunk holding the GIL (about 0.1 ms for a
+        quarter second of a real-time flight, 1-2 ms in lockstep), so it stalls the loop wherever it
+        runs; here it runs right after a step, not when a sample arrives.
         """
         if self._limit == 0 or not self._lock.acquire(blocking=False):
             return False
@@ -298,7 +303,7 @@ class FlightLogWriter:
         try:
             while not self._stop.is_set():
                 now = time.monotonic()
-                # Leave the work to the loop's idle time while it keeps up; take over when it does not.
+                # Leave the encoding to the loop's idle time while it keeps up; take over when it does not.
                 if now - self._idle_at > _IDLE_GRACE_S or len(self._queue) > _IDLE_BACKLOG:
                     with self._lock:
                         self._drain()
