@@ -29,9 +29,13 @@ def nav_from_record(d: dict) -> NavSample:
 def reference_from_record(d: dict) -> Reference:
     euler = d.get("euler_rad")
     yaw = d.get("yaw_rad")
+    acc, jerk, yaw_rate = d.get("acc_ned_m_s2"), d.get("jerk_ned_m_s3"), d.get("yaw_rate_rad_s")
     return Reference(pos_ned_m=_tuple(d["pos_ned_m"]), vel_ned_m_s=_tuple(d["vel_ned_m_s"]),
                      yaw_rad=None if yaw is None else float(yaw),
-                     euler_rad=None if euler is None else _tuple(euler), thrust_n=float(d.get("thrust_n") or 0.0))
+                     euler_rad=None if euler is None else _tuple(euler), thrust_n=float(d.get("thrust_n") or 0.0),
+                     acc_ned_m_s2=None if acc is None else _tuple(acc),
+                     jerk_ned_m_s3=None if jerk is None else _tuple(jerk),
+                     yaw_rate_rad_s=None if yaw_rate is None else float(yaw_rate))
 
 
 def _damaged(path, topic: str, log_time_ns: int, exc: Exception) -> LogError:
@@ -57,8 +61,13 @@ def controller_from_log(log, gains_path=None, structure=None) -> TlcController:
         if name not in log.attachments:
             raise LogError(f"{log.path}: the attachment {name} is missing")
     vehicle = load_vehicle(text=log.attachments["vehicle.toml"].decode(), label=f"{log.path}:vehicle.toml")
-    gains = load_gains(gains_path) if gains_path else load_gains(
-        text=log.attachments["gains.toml"].decode(), label=f"{log.path}:gains.toml")
+    logged = log.attachments["gains.toml"].decode()
+    if gains_path:
+        # A partial file changes only the gains it names; the structure is the file's, unless told.
+        gains = load_gains(gains_path, base=logged)
+        structure = structure or gains.structure
+    else:
+        gains = load_gains(text=logged, label=f"{log.path}:gains.toml")
     return TlcController(vehicle, gains, int(run["control_hz"]), run.get("mode", "position"),
                          run.get("attitude_law", "quaternion"), structure or run.get("structure"))
 
@@ -125,6 +134,7 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
         "gains": str(gains_path) if gains_path else "as logged",
         "missing_reference": missing_ref,
         "saturated_steps": ctrl.motors.saturated_count,
+        "desaturation_cuts": ctrl.motors.cut_steps(),
     }
     if out_path is not None:
         out["written"] = str(out_path)

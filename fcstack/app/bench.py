@@ -18,7 +18,9 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fcstack.app.bench_load import bench_lockstep_with_hog, bench_memory
 from fcstack.app.fly import fly
+from fcstack.campaign.bench import bench_campaign
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.stats import percentile
@@ -254,8 +256,9 @@ def machine() -> dict:
             "cpus": os.cpu_count()}
 
 
-def run_bench(quick: bool = False) -> dict:
-    """Every figure, measured in this one run."""
+def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
+    """Every figure, measured in this one run. ``soak_s``: also fly a lockstep hover this long (simulated)
+    and report both processes' memory after the first minute and at the end."""
     out = {"machine": machine()}
     out.update(bench_controller(2000 if quick else 10000))
     out.update(bench_codec(2000 if quick else 20000))
@@ -264,6 +267,10 @@ def run_bench(quick: bool = False) -> dict:
     out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 20.0, 1 if quick else 3))
+    out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
+    if soak_s > 0:
+        out["memory_soak"] = bench_memory(soak_s)
+    out["campaign"] = bench_campaign(quick)
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
@@ -273,5 +280,10 @@ def run_bench(quick: bool = False) -> dict:
         "lockstep_factor_with_log>=95%": out["logging_overhead"]["real_time_factor_ratio"] >= 0.95,
         "real_time_latency_p99_with_log<=105%": out["logging_overhead"]["real_time_latency_p99_ratio"] <= 1.05,
         "log_bytes_per_flight_minute<=4MB": out["lockstep_logged"]["log_bytes_per_flight_minute"] <= 4_000_000,
+        "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
+        "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
     }
+    c = out["campaign"]
+    out["targets"]["campaign_vehicle_s_per_s_per_core>=1000"] = max(c["vehicle_s_per_s_per_core"].values()) >= 1000
+    out["targets"]["campaign_2_workers>=1.7x"] = c["scaling"]["speedup_2_vs_1_workers"] >= 1.7
     return out

@@ -22,6 +22,7 @@ from fcstack.app.common import (
     signing_from_file,
     truth_grader,
 )
+from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
 from fcstack.core.taps import NO_TAP, FanOut
@@ -58,6 +59,8 @@ class BoardOptions:
     scenario: str | None = None
     log: str | None = None
     no_log: bool = False
+    realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
+    cpu: int | None = None  # pin to this core
 
 
 def _check(args: BoardOptions) -> None:
@@ -106,6 +109,9 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
     _check(args)
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)
     signing = signing_from_file(args.signing_key)
+    realtime = apply_realtime(args.realtime_priority, args.cpu)
+    if realtime:
+        progress(f"real-time scheduling: {realtime}")
     down, up = _lines(args, paced=args.port is None)
     if args.port is None:
         try:
@@ -141,6 +147,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
         if capture is not None and direction == "rx":
             capture.rx(now_s, data)
 
+    interrupted = False
     board = BoardCore(vehicle, scenario, args.lockstep, time.monotonic(), args.duration_s,
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=FanOut(*taps) if taps else NO_TAP)
     try:
@@ -153,6 +160,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
                  f"{args.baud} baud on {device}; connect with: fcstack fly --connect {device},{args.baud}")
         run(link, board, raw_tap=raw_tap if rec is not None or capture is not None else None)
     except KeyboardInterrupt:
+        interrupted = True
         board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
         board.finish(time.monotonic(), True, f"link closed: {e}")
@@ -170,6 +178,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
         if writer is not None:
             writer.close()
     summary = board.summary()
+    summary["interrupted"] = interrupted
     if grader is not None and grader.summary() is not None:
         summary["truth"] = grader.summary()
     line = link.summary()

@@ -6,6 +6,7 @@ import contextlib
 import json
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from fcstack.app.common import (
     Progress,
@@ -19,6 +20,7 @@ from fcstack.app.common import (
     signing_from_file,
     status_line,
 )
+from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_gains, load_trajectory, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.controller import Controller
@@ -55,6 +57,8 @@ class FlyOptions:
     gains: str | None = None
     log: str | None = None
     no_log: bool = False
+    realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
+    cpu: int | None = None  # pin to this core
     foxglove: str | None = None  # HOST:PORT: stream the flight live to Foxglove
     quiet: bool = False  # no status line
 
@@ -72,6 +76,8 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     duration = opts.duration_s if opts.duration_s is not None else (100.0 if trajectory.kind == "spiral" else 20.0)
     if not duration > 0:
         raise InputError("--duration must be > 0")
+    if opts.log and not opts.no_log and Path(opts.log).exists():
+        raise InputError(f"--log {opts.log}: file exists; a flight log is never overwritten")
     signing = signing_from_file(opts.signing_key)
     try:
         budget = serial_link_budget(opts.connect, opts.rate_hz, signing is not None)
@@ -80,6 +86,9 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     except LinkError as e:
         raise InputError(str(e)) from None
     controller = TlcController(vehicle, gains, opts.rate_hz, "position", structure=opts.structure)
+    realtime = apply_realtime(opts.realtime_priority, opts.cpu)
+    if realtime:
+        progress(f"real-time scheduling: {realtime}")
     link = open_transport(opts.connect)
     if budget is not None:
         progress(f"serial link budget: {budget.summary()}")
@@ -104,6 +113,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
                      lockstep=lockstep, nav_limits=vehicle.nav_limits)
     stats = LoopStats()
     writer = rec = live = None
+    interrupted = False
     t_start = time.monotonic()
     next_status = t_start + STATUS_EVERY_S
     try:
@@ -137,6 +147,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
     except LiveViewError:  # the server could not start, before the arm: bad input, not a failed flight
         raise
     except KeyboardInterrupt:
+        interrupted = True
         comp.abort(time.monotonic(), "interrupted")
         _drain(link, comp)
     except LinkClosed as e:
@@ -156,6 +167,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         if writer is not None:
             writer.close()
     out = comp.summary()
+    out["interrupted"] = interrupted
     out.update(timing_summary(stats, None if comp.lockstep else controller.dt))
     if writer is not None:
         out["log"] = str(writer.path)

@@ -21,6 +21,7 @@ from fcstack.app.common import (
     truth_grader,
 )
 from fcstack.app.fly import DEFAULT_PORT, LOCKSTEP_SPIN_S
+from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
 from fcstack.core.wire import BOARD, COMPANION
@@ -44,6 +45,8 @@ class SitlOptions:
     scenario: str | None = None
     log: str | None = None
     no_log: bool = False
+    realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
+    cpu: int | None = None  # pin to this core
     foxglove: str | None = None  # HOST:PORT: stream the true state live to Foxglove
     quiet: bool = False  # no status line
 
@@ -56,6 +59,9 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
     if opts.duration_s is not None and not opts.duration_s > 0:
         raise InputError("--duration must be > 0")
     signing = signing_from_file(opts.signing_key)
+    realtime = apply_realtime(opts.realtime_priority, opts.cpu)
+    if realtime:
+        progress(f"real-time scheduling: {realtime}")
     link = open_transport(opts.listen)
     try:
         writer = open_flight_log(opts.log, opts.no_log, "sitl",
@@ -81,6 +87,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=tap)
     addr = link.local_address if isinstance(link, UdpTransport) else None
     where = f"{addr[0]}:{addr[1]}" if addr else opts.listen
+    interrupted = False
     try:
         if opts.ready_file:
             Path(opts.ready_file).write_text(f"{where}\n")
@@ -89,6 +96,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
             spin_s=LOCKSTEP_SPIN_S if opts.lockstep else 0.0,
             wake_early_s=0.0 if opts.lockstep else REAL_TIME_WAKE_EARLY_S)
     except KeyboardInterrupt:
+        interrupted = True
         board.finish(time.monotonic(), True, "interrupted")
     except LinkClosed as e:
         board.finish(time.monotonic(), True, f"link closed: {e}")
@@ -104,6 +112,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
         if writer is not None:
             writer.close()
     summary = board.summary()
+    summary["interrupted"] = interrupted
     if grader is not None and grader.summary() is not None:
         summary["truth"] = grader.summary()
     # udpin drops datagrams from any address but the companion's before the codec sees them.

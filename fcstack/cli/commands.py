@@ -7,12 +7,16 @@ import sys
 from fcstack.app.bench import run_bench
 from fcstack.app.board import BoardOptions, run_board
 from fcstack.app.case import CaseOptions, run_case_command
+from fcstack.app.config import builtin_text
 from fcstack.app.demo import DemoOptions, run_demo
 from fcstack.app.fly import FlyOptions, run_fly
+from fcstack.app.gains import gains_check, report_dict
 from fcstack.app.logs import export, info, plot_log, replay_log
 from fcstack.app.sitl import SitlOptions, run_sitl
+from fcstack.cli.campaign import cmd_campaign
 from fcstack.cli.console import Console
 from fcstack.cli.output import format_case, format_summary, print_json
+from fcstack.control.analysis import format_report
 from fcstack.logs import format_info
 from fcstack.replay import format_replay
 
@@ -21,12 +25,17 @@ def progress_to_stderr(command: str):
     return Console(command).progress
 
 
+INTERRUPTED = 130
+
+
 def report(summary: dict, as_json: bool, title: str) -> int:
-    """Print a run's summary (one JSON object, or readable text); its exit status."""
+    """Print a run's summary (one JSON object, or readable text); its exit status (130 when interrupted)."""
     if as_json:
         print_json(summary)
     else:
         print(format_summary(title, summary))
+    if summary.get("interrupted"):
+        return INTERRUPTED
     return 0 if summary["ok"] else 1
 
 
@@ -44,7 +53,8 @@ def cmd_sitl(args) -> int:
     console = Console("sitl")
     try:
         summary = run_sitl(SitlOptions(args.listen, args.lockstep, args.duration, args.signing_key, args.ready_file,
-                                       args.vehicle, args.scenario, args.log, args.no_log, args.foxglove, args.quiet),
+                                       args.vehicle, args.scenario, args.log, args.no_log, args.realtime_priority,
+                                       args.cpu, foxglove=args.foxglove, quiet=args.quiet),
                            console.progress, console.status)
     finally:
         console.close()
@@ -56,7 +66,8 @@ def cmd_fly(args) -> int:
     try:
         summary = run_fly(FlyOptions(args.connect, args.trajectory, args.duration, args.rate, args.structure,
                                      args.lockstep, args.wait, args.signing_key, args.vehicle, args.gains, args.log,
-                                     args.no_log, args.foxglove, args.quiet), console.progress, console.status)
+                                     args.no_log, args.realtime_priority, args.cpu, foxglove=args.foxglove,
+                                     quiet=args.quiet), console.progress, console.status)
     finally:
         console.close()
     if not summary["ok"]:
@@ -88,7 +99,7 @@ def cmd_board(args) -> int:
     summary = run_board(BoardOptions(args.port, args.baud, args.lockstep, args.duration, args.bit_error_rate,
                                      args.drop_rate, args.stall_ms, args.stall_every, args.seed, args.signing_key,
                                      args.ready_file, args.capture_rx, args.vehicle, args.scenario, args.log,
-                                     args.no_log), progress_to_stderr("board"))
+                                     args.no_log, args.realtime_priority, args.cpu), progress_to_stderr("board"))
     return report(summary, args.json, "fcstack board summary")
 
 
@@ -125,7 +136,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    out = run_bench(args.quick)
+    out = run_bench(args.quick, args.soak)
     if args.json:
         print_json(out)
     else:
@@ -134,5 +145,22 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_gains(args) -> int:
+    report = gains_check(args.file, args.vehicle, args.scenario)
+    if args.json:
+        print_json(report_dict(report))
+    else:
+        print(format_report(report))
+    for w in report.warnings:
+        print(f"fcstack gains check: warning: {w}", file=sys.stderr)
+    return 0 if report.stable else 1
+
+
+def cmd_config(args) -> int:
+    print(builtin_text(args.kind, args.name), end="")
+    return 0
+
+
 HANDLERS = {"case": cmd_case, "sitl": cmd_sitl, "fly": cmd_fly, "demo": cmd_demo, "board": cmd_board,
-            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench}
+            "log": cmd_log, "replay": cmd_replay, "plot": cmd_plot, "bench": cmd_bench, "gains": cmd_gains,
+            "config": cmd_config, "campaign": cmd_campaign}

@@ -6,14 +6,30 @@ import argparse
 
 from fcstack import __version__
 from fcstack.app.fly import DEFAULT_PORT
-from fcstack.config import SCENARIO_NAMES
+from fcstack.app.realtime import DEFAULT_PRIORITY
+from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
 from fcstack.runtime.live import DEFAULT_FOXGLOVE
+
+CAMPAIGN_HELP = """\
+fly a Monte Carlo campaign of dispersed flights, or one draw of it again
+
+  fcstack campaign SPEC [--scheduler ADDR] [--workers N] [--out DIR] [--resume] [--json]
+  fcstack campaign rerun OUT INDEX --log FILE [--json]
+
+SPEC is a campaign file or a built-in campaign (robustness, case-b-spread). Draws are flown in batches,
+vectorized, on Dask: by default a local cluster with one worker process per core; --scheduler connects to
+a running one (`dask scheduler` and `dask worker tcp://HOST:8786 --nthreads 1` on each machine, with
+fcstack installed). Each finished batch is written to OUT/results/ at once, so a stopped campaign
+keeps what it finished and --resume completes it. At the end: OUT/results.parquet (one row per draw),
+OUT/summary.txt and summary.json, OUT/plots/. `rerun` flies draw INDEX of the campaign in OUT through
+the scalar simulation and writes an MCAP flight log that `fcstack replay` reproduces exactly."""
 
 
 def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
-    p.add_argument("--gains", metavar="FILE", help="gains TOML (default: the paper's Tables 1 and 2)")
+    p.add_argument("--gains", metavar="FILE|NAME",
+                   help="gains TOML, or a built-in set: paper (Tables 1 and 2, the default) or tracking")
     if scenario:
         p.add_argument("--scenario", metavar="NAME|FILE",
                        help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file")
@@ -23,6 +39,13 @@ def _add_log(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--log", metavar="FILE", help="MCAP flight log to write (default: ./flights/<time>-<kind>.mcap)")
     g.add_argument("--no-log", action="store_true", help="write no flight log")
+
+
+def _add_realtime(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--realtime-priority", type=int, nargs="?", const=DEFAULT_PRIORITY, metavar="N",
+                   help=f"run at SCHED_FIFO priority N (default {DEFAULT_PRIORITY}) with memory locked; needs root, "
+                   "CAP_SYS_NICE or an rtprio limit")
+    p.add_argument("--cpu", type=int, metavar="K", help="pin the process to core K")
 
 
 def _add_view(p: argparse.ArgumentParser) -> None:
@@ -66,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
     _add_config(p)
+    _add_realtime(p)
     _add_log(p)
     _add_view(p)
 
@@ -94,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     _add_config(p, scenario=False)
+    _add_realtime(p)
     _add_log(p)
     _add_view(p)
 
@@ -138,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the bytes that reached the board (after the line's faults) as `T_MS HEX` lines, "
                    "the input format of the C reference")
     _add_config(p)
+    _add_realtime(p)
     _add_log(p)
 
 
@@ -174,9 +200,48 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", help="MCAP flight log")
     p.add_argument("-o", "--out", metavar="DIR", required=True, help="folder for the PNG files")
 
+    p = sub.add_parser("campaign", help="Monte Carlo campaign of dispersed flights (vectorized, on Dask)",
+                       description=CAMPAIGN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       usage="fcstack campaign SPEC [options] | fcstack campaign rerun OUT INDEX --log FILE")
+    p.add_argument("spec", metavar="SPEC", help="campaign file or built-in name, or the word rerun")
+    p.add_argument("rest", nargs="*", metavar="OUT INDEX", help="for rerun: the campaign folder and the draw")
+    p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler to use (default: a local cluster)")
+    p.add_argument("--workers", type=int, metavar="N", help="local cluster worker processes (default: one per core)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: ./flights/campaign-<name>-<time>)")
+    p.add_argument("--resume", action="store_true", help="complete the campaign already in --out")
+    p.add_argument("--log", metavar="FILE", help="rerun: the MCAP flight log to write")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
     p = sub.add_parser("bench", help="measure controller, codec, loop latency and lockstep speed",
                        description="Benchmarks: controller step, MAVLink encode/decode, UDP loopback latency, "
                        "lockstep real-time factor and logging overhead, as median and p99, with the machine.")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    p.add_argument("--soak", type=float, default=0.0, metavar="S",
+                   help="also fly a lockstep hover of S simulated seconds (3600: an hour) and report both processes' "
+                   "memory after the first minute and at the end")
+
+    p = sub.add_parser("gains", help="check a gain set: loop margins, delay tolerance, time-scale separation",
+                       description="Gain-set tools.")
+    gsub = p.add_subparsers(dest="gains_command", metavar="ACTION", required=True)
+    q = gsub.add_parser("check", help="linearized bandwidths, margins and stability of a gain set",
+                        description="Linearize the cascade about hover with the vehicle's motor model: per loop the "
+                        "designed bandwidth and damping, the crossover and phase margin with the loop broken at its "
+                        "sensor, the extra sensor delay it tolerates; the time-scale separation between consecutive "
+                        "loops and the differentiator-to-loop ratios (warnings below 3). Exit status 0: stable; 1: the "
+                        "linearized closed loop is unstable and the gain set is refused; 2: a bad file.")
+    q.add_argument("file", metavar="FILE|NAME", help="gains TOML, or a built-in set: paper, tracking")
+    q.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
+    q.add_argument("--scenario", metavar="NAME|FILE", help="take the sensor delays and control rate from this scenario "
+                   "(default: no delays, 250 Hz)")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("config", help="print a built-in parameter file (a template for your own)",
+                       description="Print a built-in vehicle, gains or scenario file, to copy and edit: "
+                       "fcstack config dump gains tracking > my-gains.toml")
+    csub = p.add_subparsers(dest="config_command", metavar="ACTION", required=True)
+    q = csub.add_parser("dump", help="print a built-in file on stdout")
+    q.add_argument("kind", choices=("vehicle", "gains", "scenario"), help="which kind of file")
+    q.add_argument("name", nargs="?", help=f"gains: {', '.join(GAINS_NAMES)} (default paper); scenario: "
+                   f"{', '.join(SCENARIO_NAMES)} (default hover)")
     return ap

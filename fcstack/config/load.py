@@ -7,15 +7,33 @@ it on one line and exit with status 2.
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from fcstack.config.errors import ConfigError
-from fcstack.config.table import Table, read_toml
+from fcstack.config.files import read_input_file
+from fcstack.config.table import Table, dump_toml, merged, read_toml
 from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
 
-SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean")
-TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine")
+SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
+GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
+TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine", "waypoints", "csv")
+CSV_MAX_BYTES = 16 << 20
+_CSV_COLUMNS = {"pos_ned_m": ("x_m", "y_m", "z_m"), "vel_ned_m_s": ("vx_m_s", "vy_m_s", "vz_m_s"),
+                "acc_ned_m_s2": ("ax_m_s2", "ay_m_s2", "az_m_s2")}
+
+# Physical bounds of every vehicle, delay and noise parameter, by field name (also what a campaign may
+# disperse them to).
+VEHICLE_BOUNDS = {"mass_kg": (1e-3, 1e4), "gravity_m_s2": (0.1, 100.0), "jxx": (1e-7, 1e4), "jyy": (1e-7, 1e4),
+                  "jzz": (1e-7, 1e4), "jxz": (-1e4, 1e4), "kt": (1e-10, 1.0), "kd": (1e-12, 1.0),
+                  "diagonal_m": (1e-3, 100.0), "rotor_inertia_kg_m2": (0.0, 1.0), "omega_max_rad_s": (1.0, 1e5),
+                  "motor_zeta": (1e-3, 100.0), "motor_wn_rad_s": (0.1, 1e5), "cdv": (0.0, 1e3)}
+DELAY_BOUNDS_S = (0.0, 60.0)
+NOISE_BOUNDS = {"horizontal_m": (0.0, 1e4), "vertical_m": (0.0, 1e4), "velocity_m_s": (0.0, 1e3),
+                "roll_pitch_rad": (0.0, 10.0), "yaw_rad": (0.0, 10.0), "rate_rad_s": (0.0, 100.0),
+                "position_tau_s": (0.0, 1e6), "velocity_tau_s": (0.0, 1e6), "attitude_tau_s": (0.0, 1e6),
+                "rate_tau_s": (0.0, 1e6)}
 
 
 def load_vehicle(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Vehicle:
@@ -26,20 +44,20 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     nav, nav_d = top.table("navigation_limits", optional=True), NavLimits()
     v = Vehicle(
         name=top.string("name", "vehicle"),
-        mass_kg=top.number("mass_kg", positive=True, within=(1e-3, 1e4)),
-        gravity_m_s2=top.number("gravity_m_s2", positive=True, within=(0.1, 100.0)),
-        jxx=inertia.number("jxx", positive=True, within=(1e-7, 1e4)),
-        jyy=inertia.number("jyy", positive=True, within=(1e-7, 1e4)),
-        jzz=inertia.number("jzz", positive=True, within=(1e-7, 1e4)),
-        jxz=inertia.number("jxz", 0.0, within=(-1e4, 1e4)),
-        kt=rotor.number("kt_n_s2", positive=True, within=(1e-10, 1.0)),
-        kd=rotor.number("kd_n_m_s2", positive=True, within=(1e-12, 1.0)),
-        diagonal_m=rotor.number("diagonal_m", positive=True, within=(1e-3, 100.0)),
-        rotor_inertia_kg_m2=rotor.number("inertia_kg_m2", nonneg=True, within=(0.0, 1.0)),
-        omega_max_rad_s=rotor.number("omega_max_rad_s", positive=True, within=(1.0, 1e5)),
-        motor_zeta=rotor.number("motor_zeta", positive=True, within=(1e-3, 100.0)),
-        motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True, within=(0.1, 1e5)),
-        cdv=drag.number("cdv_n_s2_m2", nonneg=True, within=(0.0, 1e3)),
+        mass_kg=top.number("mass_kg", positive=True, within=VEHICLE_BOUNDS["mass_kg"]),
+        gravity_m_s2=top.number("gravity_m_s2", positive=True, within=VEHICLE_BOUNDS["gravity_m_s2"]),
+        jxx=inertia.number("jxx", positive=True, within=VEHICLE_BOUNDS["jxx"]),
+        jyy=inertia.number("jyy", positive=True, within=VEHICLE_BOUNDS["jyy"]),
+        jzz=inertia.number("jzz", positive=True, within=VEHICLE_BOUNDS["jzz"]),
+        jxz=inertia.number("jxz", 0.0, within=VEHICLE_BOUNDS["jxz"]),
+        kt=rotor.number("kt_n_s2", positive=True, within=VEHICLE_BOUNDS["kt"]),
+        kd=rotor.number("kd_n_m_s2", positive=True, within=VEHICLE_BOUNDS["kd"]),
+        diagonal_m=rotor.number("diagonal_m", positive=True, within=VEHICLE_BOUNDS["diagonal_m"]),
+        rotor_inertia_kg_m2=rotor.number("inertia_kg_m2", nonneg=True, within=VEHICLE_BOUNDS["rotor_inertia_kg_m2"]),
+        omega_max_rad_s=rotor.number("omega_max_rad_s", positive=True, within=VEHICLE_BOUNDS["omega_max_rad_s"]),
+        motor_zeta=rotor.number("motor_zeta", positive=True, within=VEHICLE_BOUNDS["motor_zeta"]),
+        motor_wn_rad_s=rotor.number("motor_wn_rad_s", positive=True, within=VEHICLE_BOUNDS["motor_wn_rad_s"]),
+        cdv=drag.number("cdv_n_s2_m2", nonneg=True, within=VEHICLE_BOUNDS["cdv"]),
         nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True, within=(1.0, 1e7)),
                              velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True, within=(0.1, 1e4)),
                              rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True, within=(0.1, 1e4))),
@@ -62,9 +80,18 @@ def _loop(t: Table, key: str) -> LoopGains:
     return g
 
 
-def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "") -> Gains:
-    """From ``path``, or from TOML ``text`` (e.g. a log's attachment), or the built-in file."""
-    data, text, label = read_toml(path, "gains.toml", text, label)
+def load_gains(path: str | Path | None = None, *, text: str | None = None, label: str = "",
+               base: str | None = None) -> Gains:
+    """From ``path`` (a file, or a built-in set by name: see GAINS_NAMES), or from TOML ``text`` (e.g. a
+    log's attachment), or the built-in paper set. ``base``: TOML text of a complete set that the file's
+    keys override (a partial file: only the gains it changes)."""
+    default = "gains.toml"
+    if text is None and path is not None and str(path) in GAINS_NAMES and not Path(path).exists():
+        path, default = None, GAINS_NAMES[str(path)]
+    data, text, label = read_toml(path, default, text, label)
+    if base is not None:
+        data = merged(tomllib.loads(base), data)
+        text = dump_toml(data)
     top = Table(data, "", label)
     pos, att = top.table("position"), top.table("attitude")
     diff, opt = top.table("differentiator"), top.table("options", optional=True)
@@ -109,8 +136,16 @@ _TRAJ_BOUNDS = {"pos_ned_m": (-1e4, 1e4), "yaw_rad": (-10.0, 10.0), "radius_m": 
                 "thrust_n": (1e-3, 1e4)}
 
 
-def parse_trajectory(t: Table) -> Trajectory:
+def parse_trajectory(t: Table, folder: Path | None = None) -> Trajectory:
+    """``folder``: where a ``csv`` trajectory's relative ``file`` is found (the TOML file's folder)."""
     kind = t.string("kind", choices=TRAJECTORY_KINDS)
+    if kind == "waypoints":
+        return _waypoints(t)
+    if kind == "csv":
+        name = t.string("file")
+        t.done()
+        path = Path(name) if Path(name).is_absolute() or folder is None else folder / name
+        return load_csv_trajectory(path)
     params: dict[str, Any] = {}
     for key, default in _TRAJ_KEYS[kind].items():
         if key == "pos_ned_m":
@@ -122,13 +157,75 @@ def parse_trajectory(t: Table) -> Trajectory:
     return Trajectory(kind=kind, params=params)
 
 
+def _waypoints(t: Table) -> Trajectory:
+    raw = t.get("points_ned_m")
+    if not isinstance(raw, list) or not 2 <= len(raw) <= 1000:
+        raise t.err("points_ned_m", "expected a list of 2 to 1000 points [north, east, down]")
+    points = [Table({"p": p}, t._name("points_ned_m"), t.path).vec3("p", within=_TRAJ_BOUNDS["pos_ned_m"])
+              for p in raw]
+    if any(points[i] == points[i + 1] for i in range(len(points) - 1)):
+        raise t.err("points_ned_m", "two consecutive points are the same")
+    params: dict[str, Any] = {"points_ned_m": points,
+                              "speed_m_s": t.number("speed_m_s", 2.0, positive=True, within=(0.01, 50.0))}
+    if "yaw_rad" in t.data:
+        params["yaw_rad"] = t.number("yaw_rad", within=_TRAJ_BOUNDS["yaw_rad"])
+    t.done()
+    return Trajectory(kind="waypoints", params=params)
+
+
+def load_csv_trajectory(path: str | Path) -> Trajectory:
+    """A trajectory sampled in a CSV file: a header row naming the columns ``t_s, x_m, y_m, z_m`` (NED) and,
+    optionally, ``vx_m_s, vy_m_s, vz_m_s`` and ``ax_m_s2, ay_m_s2, az_m_s2``; one row per sample, time
+    strictly increasing from 0."""
+    label = str(path)
+    try:
+        text = read_input_file(path, CSV_MAX_BYTES).decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{label}: not UTF-8 text") from None
+    rows = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if len(rows) < 3:
+        raise ConfigError(f"{label}: expected a header row and at least two samples")
+    header = [h.strip() for h in rows[0]]
+    if header[:4] != ["t_s", "x_m", "y_m", "z_m"]:
+        raise ConfigError(f"{label}: the header must start t_s, x_m, y_m, z_m (got {', '.join(header[:4])})")
+    extra = header[4:]
+    wanted = [k for k, cols in _CSV_COLUMNS.items() if k != "pos_ned_m" and cols[0] in extra]
+    if extra != [c for k in wanted for c in _CSV_COLUMNS[k]]:
+        raise ConfigError(f"{label}: after z_m the columns must be vx_m_s, vy_m_s, vz_m_s and/or "
+                          f"ax_m_s2, ay_m_s2, az_m_s2, in that order (got {', '.join(extra)})")
+    limits = {"pos_ned_m": _TRAJ_BOUNDS["pos_ned_m"][1], "vel_ned_m_s": 100.0, "acc_ned_m_s2": 100.0}
+    series: dict[str, list] = {"t_s": [], "pos_ned_m": [], **{k: [] for k in wanted}}
+    for n, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ConfigError(f"{label}: line {n}: {len(row)} values for {len(header)} columns")
+        try:
+            values = [float(v) for v in row]
+        except ValueError:
+            raise ConfigError(f"{label}: line {n}: not a number") from None
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigError(f"{label}: line {n}: values must be finite")
+        t_s = values[0]
+        if (not series["t_s"] and t_s != 0.0) or (series["t_s"] and t_s <= series["t_s"][-1]) or t_s > 1e5:
+            raise ConfigError(f"{label}: line {n}: time must start at 0 and increase (got {t_s:g})")
+        series["t_s"].append(t_s)
+        for i, key in enumerate(["pos_ned_m", *wanted]):
+            vec = values[1 + 3 * i: 4 + 3 * i]
+            if max(abs(v) for v in vec) > limits[key]:
+                raise ConfigError(f"{label}: line {n}: {key} beyond {limits[key]:g}")
+            series[key].append(vec)
+    return Trajectory(kind="csv", params=series)
+
+
 def load_trajectory(name_or_path: str) -> Trajectory:
-    """A trajectory by name (``hover``, ``spiral``) or from a TOML file with a [trajectory] table."""
+    """A trajectory by name (``hover``, ``spiral``), a CSV file of samples, or a TOML file with a
+    [trajectory] table."""
     if name_or_path in ("hover", "spiral"):
         return Trajectory(kind=name_or_path, params=dict(_default_params(name_or_path)))
+    if str(name_or_path).endswith(".csv"):
+        return load_csv_trajectory(name_or_path)
     data, _, label = read_toml(name_or_path, "")
     top = Table(data, "", label)
-    tr = parse_trajectory(top.table("trajectory"))
+    tr = parse_trajectory(top.table("trajectory"), Path(name_or_path).parent)
     top.done()
     return tr
 
@@ -163,16 +260,16 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     noise = Noise(
         enabled=noise_t.boolean("enabled", False),
         seed=noise_t.integer("seed", 0, within=(0, 2**63 - 1)),
-        horizontal_m=noise_t.number("horizontal_m", d.horizontal_m, nonneg=True, within=(0.0, 1e4)),
-        vertical_m=noise_t.number("vertical_m", d.vertical_m, nonneg=True, within=(0.0, 1e4)),
-        velocity_m_s=noise_t.number("velocity_m_s", d.velocity_m_s, nonneg=True, within=(0.0, 1e3)),
-        roll_pitch_rad=noise_t.number("roll_pitch_rad", d.roll_pitch_rad, nonneg=True, within=(0.0, 10.0)),
-        yaw_rad=noise_t.number("yaw_rad", d.yaw_rad, nonneg=True, within=(0.0, 10.0)),
-        rate_rad_s=noise_t.number("rate_rad_s", d.rate_rad_s, nonneg=True, within=(0.0, 100.0)),
-        position_tau_s=noise_t.number("position_tau_s", d.position_tau_s, nonneg=True, within=(0.0, 1e6)),
-        velocity_tau_s=noise_t.number("velocity_tau_s", d.velocity_tau_s, nonneg=True, within=(0.0, 1e6)),
-        attitude_tau_s=noise_t.number("attitude_tau_s", d.attitude_tau_s, nonneg=True, within=(0.0, 1e6)),
-        rate_tau_s=noise_t.number("rate_tau_s", d.rate_tau_s, nonneg=True, within=(0.0, 1e6)),
+        horizontal_m=noise_t.number("horizontal_m", d.horizontal_m, nonneg=True, within=NOISE_BOUNDS["horizontal_m"]),
+        vertical_m=noise_t.number("vertical_m", d.vertical_m, nonneg=True, within=NOISE_BOUNDS["vertical_m"]),
+        velocity_m_s=noise_t.number("velocity_m_s", d.velocity_m_s, nonneg=True, within=NOISE_BOUNDS["velocity_m_s"]),
+        roll_pitch_rad=noise_t.number("roll_pitch_rad", d.roll_pitch_rad, nonneg=True, within=NOISE_BOUNDS["roll_pitch_rad"]),
+        yaw_rad=noise_t.number("yaw_rad", d.yaw_rad, nonneg=True, within=NOISE_BOUNDS["yaw_rad"]),
+        rate_rad_s=noise_t.number("rate_rad_s", d.rate_rad_s, nonneg=True, within=NOISE_BOUNDS["rate_rad_s"]),
+        position_tau_s=noise_t.number("position_tau_s", d.position_tau_s, nonneg=True, within=NOISE_BOUNDS["position_tau_s"]),
+        velocity_tau_s=noise_t.number("velocity_tau_s", d.velocity_tau_s, nonneg=True, within=NOISE_BOUNDS["velocity_tau_s"]),
+        attitude_tau_s=noise_t.number("attitude_tau_s", d.attitude_tau_s, nonneg=True, within=NOISE_BOUNDS["attitude_tau_s"]),
+        rate_tau_s=noise_t.number("rate_tau_s", d.rate_tau_s, nonneg=True, within=NOISE_BOUNDS["rate_tau_s"]),
     )
     pulses_raw = top.get("pulse", [])
     if not isinstance(pulses_raw, list):
@@ -195,7 +292,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         description=top.string("description", ""),
         duration_s=top.number("duration_s", positive=True, within=(1e-3, 1e6)),
         mode=mode,
-        trajectory=parse_trajectory(top.table("trajectory")),
+        trajectory=parse_trajectory(top.table("trajectory"), None if label.startswith("<") else Path(label).parent),
         control_hz=control_hz,
         physics_hz=physics_hz,
         init_pos_ned_m=init.vec3("pos_ned_m", (0.0, 0.0, 0.0), within=(-1e4, 1e4)),
@@ -203,10 +300,10 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         init_euler_rad=init.vec3("euler_rad", (0.0, 0.0, 0.0), within=(-10.0, 10.0)),
         init_omega_body_rad_s=init.vec3("omega_body_rad_s", (0.0, 0.0, 0.0), within=(-35.0, 35.0)),
         init_motors=init.string("motors", "hover", ("hover", "thrust", "zero")),
-        delay_position_s=delays.number("position", 0.0, nonneg=True, within=(0.0, 60.0)),
-        delay_velocity_s=delays.number("velocity", 0.0, nonneg=True, within=(0.0, 60.0)),
-        delay_attitude_s=delays.number("attitude", 0.0, nonneg=True, within=(0.0, 60.0)),
-        delay_rate_s=delays.number("rate", 0.0, nonneg=True, within=(0.0, 60.0)),
+        delay_position_s=delays.number("position", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
+        delay_velocity_s=delays.number("velocity", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
+        delay_attitude_s=delays.number("attitude", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
+        delay_rate_s=delays.number("rate", 0.0, nonneg=True, within=DELAY_BOUNDS_S),
         pulses=tuple(pulses),
         noise=noise,
         structure=top.get("structure", None),

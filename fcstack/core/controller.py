@@ -20,3 +20,6 @@ class Controller(Protocol):
     @property
     def saturated_steps(self) -> int:
         """Steps in which the motor allocation could not meet the command."""
+
+    def desaturation_cuts(self) -> dict:
+        """Steps in which the allocation cut each priority level (roll_pitch, yaw, thrust)."""

@@ -56,16 +56,17 @@ def _f(name: str, count: int = 0) -> Field:
 
 _STAMP = Field("time_boot_ms", "fixed32")
 
+# A field's number is its position: new fields go at the end, so earlier files keep their meaning.
 MESSAGES: dict[str, tuple[Field, ...]] = {
     "Nav": (_STAMP, _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("q_body_to_ned", 4), _d("omega_body_rad_s", 3)),
     "Reference": (_STAMP, _d("t_s"), _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("yaw_rad"), _d("euler_rad", 3),
-                  _d("thrust_n")),
+                  _d("thrust_n"), _d("acc_ned_m_s2", 3), _d("jerk_ned_m_s3", 3), _d("yaw_rate_rad_s")),
     "Control": (_STAMP, _d("t_s"), _f("pos_err_m", 3), _f("pos_int_m_s", 3), _f("vel_nom_m_s", 3),
                 _f("vel_com_m_s", 3), _f("vel_err_m_s", 3), _f("vel_int_m", 3), _f("force_nom_n", 3),
                 _f("force_com_n", 3), _f("q_nom", 4), _f("q_com", 4), _f("thrust_com_n"), _f("att_err", ANY),
                 _f("att_int", ANY), _f("omega_nom_rad_s", 3), _f("omega_com_rad_s", 3), _f("omega_err_rad_s", 3),
                 _f("omega_int_rad", 3), _f("moment_nom_n_m", 3), _f("moment_com_n_m", 3),
-                _f("motor_cmd_rad_s", 4)),
+                _f("motor_cmd_rad_s", 4), Field("desat_cut", "fixed32", 3), Field("desat_cut_counts", "fixed32", 3)),
     "MotorCmd": (_STAMP, _d("omega_rad_s", 4), Field("saturated", "bool")),
     "MotorRpm": (Field("index", "fixed32"), _f("rpm"), _f("omega_rad_s")),
     "Truth": (_STAMP, _d("t_s"), _f("pos_ned_m", 3), _f("vel_ned_m_s", 3), _f("q_body_to_ned", 4),

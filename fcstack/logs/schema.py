@@ -5,7 +5,7 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | topic | encoding | content |
 |---|---|---|
 | ``/nav`` | protobuf ``fcstack.Nav`` | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s (double) |
-| ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n (double) |
+| ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n; with analytic derivatives acc_ned_m_s2, jerk_ned_m_s3, yaw_rate_rad_s (double) |
 | ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only) |
 | ``/motor_cmd`` | protobuf ``fcstack.MotorCmd`` | time_boot_ms, omega_rad_s[4] (double), saturated |
 | ``/motor_rpm`` | protobuf ``fcstack.MotorRpm`` | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |

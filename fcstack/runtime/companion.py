@@ -226,7 +226,8 @@ class Companion:
         else:
             if self.state is FlightState.FLYING:
                 self._event(now_s, "disarm", "the board reports it is disarmed")
-                self.exit_code, self.reason = 1, "the board disarmed during the flight"
+                said = f": {self.stats.statustext[-1]}" if self.stats.statustext else ""
+                self.exit_code, self.reason = 1, f"the board disarmed during the flight{said}"
                 self._go(FlightEvent.BOARD_DISARMED)
             elif self.state is FlightState.DISARMING:
                 self._event(now_s, "disarm", "disarmed")
@@ -378,6 +379,7 @@ class Companion:
             "commands_suppressed": st.commands_suppressed,
             "repeats_answered": st.repeats_answered,
             "saturated_steps": self.controller.saturated_steps,
+            "desaturation_cuts": self.controller.desaturation_cuts(),
             "link": self.codec.counters.as_dict(),
             "nav_rejected": self.nav.counters.as_dict(),
             "statustext_received": st.statustext_received,

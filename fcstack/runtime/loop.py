@@ -7,11 +7,11 @@ out and the sample inter-arrival times.
 
 from __future__ import annotations
 
+import gc
 import time
-from dataclasses import dataclass, field
 from typing import Protocol
 
-from fcstack.core.stats import percentile
+from fcstack.core.stats import Window, percentile
 
 
 class Machine(Protocol):
@@ -45,21 +45,60 @@ class Transport(Protocol):
     def release_peer(self) -> None: ...
 
 
-@dataclass
 class LoopStats:
-    latency_s: list = field(default_factory=list)  # bytes in -> answer sent, per answered sample
-    arrivals_s: list = field(default_factory=list)  # receive times of answered samples
+    """Latency (bytes in -> answer sent) and the intervals between answered samples, in bounded windows."""
+
+    __slots__ = ("latency_s", "interval_s", "last_arrival_s")
+
+    def __init__(self, window: int = 65536) -> None:
+        self.latency_s = Window(window)
+        self.interval_s = Window(window)
+        self.last_arrival_s: float | None = None
+
+    def answered(self, t_in: float, latency_s: float) -> None:
+        self.latency_s.add(latency_s)
+        if self.last_arrival_s is not None:
+            self.interval_s.add(t_in - self.last_arrival_s)
+        self.last_arrival_s = t_in
 
 
 def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
-    lat = [x * 1e6 for x in stats.latency_s]
-    out = {"latency_us": {"p50": percentile(lat, 50), "p99": percentile(lat, 99),
-                          "max": max(lat) if lat else float("nan"), "n": len(lat)}}
-    if period_s and len(stats.arrivals_s) > 2:
-        a = stats.arrivals_s
-        jit = [abs((a[i + 1] - a[i]) - period_s) * 1e6 for i in range(len(a) - 1)]
+    lat = stats.latency_s
+    n = len(lat)
+    out = {"latency_us": {"p50": lat.percentile(50) * 1e6, "p99": lat.percentile(99) * 1e6,
+                          "max": lat.max * 1e6 if n else float("nan"), "n": n}}
+    if period_s and len(stats.interval_s) > 1:
+        jit = [abs(x - period_s) * 1e6 for x in stats.interval_s.values]
         out["period_jitter_us"] = {"p50": percentile(jit, 50), "p99": percentile(jit, 99), "max": max(jit)}
     return out
+
+
+class Spin:
+    """How long to poll before blocking: the full ``max_s`` while the answer comes within it, halved after
+    each miss, none once it keeps missing (then, every ``PROBE_EVERY`` waits, one probe at full length)."""
+
+    PROBE_EVERY = 64
+
+    __slots__ = ("max_s", "cur_s", "_waits")
+
+    def __init__(self, max_s: float) -> None:
+        self.max_s = self.cur_s = max_s
+        self._waits = 0
+
+    def budget_s(self) -> float:
+        if self.cur_s > 0.0 or self.max_s == 0.0:
+            return self.cur_s
+        self._waits += 1
+        if self._waits >= self.PROBE_EVERY:
+            self._waits = 0
+            return self.max_s
+        return 0.0
+
+    def result(self, hit: bool) -> None:
+        if hit:
+            self.cur_s = self.max_s
+        else:
+            self.cur_s = self.cur_s / 2.0 if self.cur_s > self.max_s / 16.0 else 0.0
 
 
 def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
@@ -68,11 +107,18 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
 
     ``spin_s``: poll without sleeping for up to this long before blocking. In lockstep the two ends
     hand the turn back and forth every period, and waking a sleeping process costs more than the
-    work of a period; spinning briefly keeps both awake (each end has a core of its own).
+    work of a period; spinning briefly keeps both awake while each end has a core of its own. The spin
+    adapts (``Spin``): when the answer keeps not coming within it, as when the two ends share one core and
+    the spinner only holds the core the other end needs, it shrinks to nothing and the loop blocks at once.
     ``wake_early_s``: sleep only until this long before a deadline and poll the rest, so a paced
     sender (the real-time board) starts its period on time instead of a scheduler wake-up late.
     """
     stats = stats if stats is not None else LoopStats()
+    spin = Spin(spin_s)
+    # Everything alive at start-up (code, tables, parameters) is moved out of the collector's reach, so a
+    # full collection during the flight walks only what the flight itself allocates.
+    gc.collect()
+    gc.freeze()
     out = machine.outbox
     send = transport.send
 
@@ -99,10 +145,12 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
             if machine.done:
                 break
             data = b""
-            if spin_s > 0.0:
-                t_end = min(deadline, clock() + spin_s)
+            budget = spin.budget_s()
+            if budget > 0.0:
+                t_end = min(deadline, clock() + budget)
                 while not data and clock() < t_end:
                     data = transport.recv(0.0)
+                spin.result(bool(data))
             if not data and wake_early_s > 0.0:
                 data = transport.recv(max(0.0, deadline - wake_early_s - clock()))
                 while not data and clock() < deadline:
@@ -121,8 +169,7 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
             if out:
                 flush(t_in)
                 if machine.answered:
-                    stats.latency_s.append(clock() - t_in)
-                    stats.arrivals_s.append(t_in)
+                    stats.answered(t_in, clock() - t_in)
     finally:
         if out:
             try:

@@ -18,8 +18,9 @@ from fcstack.logs import (
 )
 
 
-def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -> FlightLogWriter:
-    """``config``: flat strings describing the run (controller settings, trajectory, rates)."""
+def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, extra: dict | None = None) -> FlightLogWriter:
+    """``config``: flat strings describing the run (controller settings, trajectory, rates); ``extra``: more
+    metadata records (name -> flat string map)."""
     target = path or default_log_path(kind)
     meta = {"fcstack": {"kind": kind, "version": __version__}, "run": {k: str(v) for k, v in config.items()}}
     # The parameter files also as metadata records, so any MCAP tool shows them without unpacking.
@@ -28,6 +29,7 @@ def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool) -
         if text:
             table = tomllib.loads(text if isinstance(text, str) else text.decode())
             meta[name] = params_metadata(str(table.get("name", name)), table)
+    meta.update(extra or {})
     return FlightLogWriter(target, meta, attachments, time_base=TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME,
                            command_line=shlex.join(sys.argv))
 
@@ -66,7 +68,9 @@ class Recorder:
                              "omega_body_rad_s": s.omega_body_rad_s})
         w.write("/reference", ns, {"time_boot_ms": s.time_boot_ms, "t_s": t, "pos_ned_m": ref.pos_ned_m,
                                    "vel_ned_m_s": ref.vel_ned_m_s, "yaw_rad": ref.yaw_rad,
-                                   "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n})
+                                   "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n,
+                                   "acc_ned_m_s2": ref.acc_ned_m_s2, "jerk_ned_m_s3": ref.jerk_ned_m_s3,
+                                   "yaw_rate_rad_s": ref.yaw_rate_rad_s})
         saturated = False
         if self.controller is not None:
             tel = self.controller.telemetry()

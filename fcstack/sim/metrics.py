@@ -91,6 +91,7 @@ def case_a_metrics(r: RunResult) -> dict:
         "pitch_err_max_deg_10_20": max(pitch_err, default=math.nan),
         "motor_max_rad_s": max(max(c) for c in r.commands),
         "saturated_steps": r.saturated_steps,
+        **{f"cut_{k}_steps": v for k, v in r.cut_steps.items()},
         "diverged": div,
         "diverged_at_s": at,
     }
@@ -110,6 +111,7 @@ def case_b_metrics(r: RunResult) -> dict:
         "xi_max": max(tr.xi),
         "motor_max_rad_s": max(max(c) for c in r.commands),
         "saturated_steps": r.saturated_steps,
+        **{f"cut_{k}_steps": v for k, v in r.cut_steps.items()},
         "diverged": div,
         "diverged_at_s": at,
     }

@@ -7,7 +7,7 @@ run in-process and the same scenario flown over UDP in lockstep give identical m
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from fcstack.control.tlc import TlcController
 from fcstack.core.params import Gains, Scenario, Vehicle
@@ -46,6 +46,7 @@ class RunResult:
     trace: Trace
     saturated_steps: int
     nonfinite: bool
+    cut_steps: dict = field(default_factory=dict)  # steps that cut roll_pitch, yaw, thrust (motors.CUT_LEVELS)
 
     @property
     def commands(self) -> list:
@@ -61,15 +62,17 @@ def run_scenario(
     structure: str | None = None,
     duration_s: float | None = None,
     recorder=None,
+    world: World | None = None,
 ) -> RunResult:
     """Fly ``scenario`` in-process. A ``recorder`` (a ``FlightTap`` with a ``controller`` slot, such as
     ``fcstack.runtime.record.Recorder``) sees every step as it does in a flight over MAVLink, so a case run
-    can be logged and replayed."""
+    can be logged and replayed. ``world``: a prepared world for ``scenario`` (e.g. a plant other than the
+    controller's ``vehicle``, as in a campaign)."""
     structure = structure or scenario.structure or gains.structure
     ctrl = TlcController(vehicle, gains, scenario.control_hz, scenario.mode, attitude_law, structure)
     if recorder is not None:
         recorder.controller = ctrl
-    world = World(vehicle, scenario)
+    world = world or World(vehicle, scenario)
     reference = make_reference(scenario.trajectory)
     n = round((duration_s or scenario.duration_s) * scenario.control_hz)
     tr = Trace()
@@ -107,4 +110,5 @@ def run_scenario(
             nonfinite = True
             break
         world.advance(cmd)
-    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite)
+    return RunResult(scenario.name, attitude_law, structure, tr, ctrl.motors.saturated_count, nonfinite,
+                     ctrl.motors.cut_steps())
