@@ -383,3 +383,26 @@ def test_a_complete_log_is_indexed_for_seeking_readers_and_decodes_with_mcap_pro
         assert raw == [RAW["tx"][0]] * 3
         assert {m.name for m in reader.iter_metadata()} == {"fcstack", "vehicle", "gains"}
         assert {a.name for a in reader.iter_attachments()} == set(ATTACHMENTS)
+
+
+def test_reference_derivatives_and_desaturation_cuts_are_logged_and_replay_exactly(tmp_path):
+    """The tracking gain set steps on the reference's acceleration and jerk: they are on /reference in
+    doubles, so replay gives the same commands; the desaturation cuts are on /control."""
+    from fcstack.app.caselog import CaseLogs
+    from fcstack.config import load_gains, load_scenario, load_vehicle
+    from fcstack.replay import replay
+    from fcstack.sim.run import run_scenario
+
+    vehicle, gains, sc = load_vehicle(), load_gains("tracking"), load_scenario("case-b")
+    logs = CaseLogs(str(tmp_path / "t.mcap"), "B", vehicle, gains, sc.source_text, sc.control_hz, sc.mode,
+                    sc.trajectory)
+    rec = logs.recorder("B", "quaternion", "improved")
+    run_scenario(vehicle, gains, sc, duration_s=4.0, recorder=rec)
+    logs.close()
+    log = read_log(tmp_path / "t.mcap")
+    assert not [e for e in log.events if e.data["kind"] == "error"]  # every key has its field in the schema
+    ref = log.topic("/reference")[500].data
+    assert len(ref["acc_ned_m_s2"]) == 3 and len(ref["jerk_ned_m_s3"]) == 3 and any(ref["jerk_ned_m_s3"])
+    assert log.topic("/control")[500].data["desat_cut_counts"] == [0, 0, 0]
+    r = replay(tmp_path / "t.mcap")
+    assert r["compared"] == 1001 and r["max_abs_diff_rad_s"] == 0.0
