@@ -40,8 +40,7 @@ _V3, _V4 = _vector(3), _vector(4)
 FIELDS = {
     "/nav": {"time_boot_ms": _stamp, "pos_ned_m": _V3, "vel_ned_m_s": _V3, "q_body_to_ned": _V4,
              "omega_body_rad_s": _V3},
-    "/reference": {"time_boot_ms": _stamp, "t_s": _number, "pos_ned_m": _V3, "vel_ned_m_s": _V3,
-                   "yaw_rad": _optional(_number), "euler_rad": _optional(_V3), "thrust_n": _optional(_number)},
+    "/reference": {"time_boot_ms": _stamp, "t_s": _number, "pos_ned_m": _V3, "vel_ned_m_s": _V3},
     "/motor_cmd": {"time_boot_ms": _stamp, "omega_rad_s": _V4},
     "/motor_rpm": {"index": lambda v: isinstance(v, int) and 0 <= v < 4, "omega_rad_s": _number},
     "/truth": {"time_boot_ms": _stamp, "t_s": _number, "pos_ned_m": _V3, "vel_ned_m_s": _V3,
@@ -49,7 +48,9 @@ FIELDS = {
     "/control": {"time_boot_ms": _stamp},
     "/events": {"kind": lambda v: isinstance(v, str), "text": lambda v: isinstance(v, str)},
 }
-_OPTIONAL_REFERENCE = {"acc_ned_m_s2": _optional(_V3), "jerk_ned_m_s3": _optional(_V3),
+# Checked when present: a JSON record (format 1) holds them as null when unset, a protobuf one leaves them out.
+_OPTIONAL_REFERENCE = {"yaw_rad": _optional(_number), "euler_rad": _optional(_V3), "thrust_n": _optional(_number),
+                       "acc_ned_m_s2": _optional(_V3), "jerk_ned_m_s3": _optional(_V3),
                        "yaw_rate_rad_s": _optional(_number)}
 
 
