@@ -28,6 +28,7 @@ from fcstack.core.types import NavSample
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+from fcstack.runtime.record import Recorder
 from fcstack.sim.run import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
 from fcstack.transport import open_link
@@ -120,11 +121,49 @@ def bench_log_write(n: int) -> dict:
     return {k: round(v, 3) for k, v in out.items()}
 
 
+def bench_log_step(n: int) -> dict:
+    """What logging one control step costs, in CPU time of one thread: the loop's taps (on the critical
+    path) and the writer's work (encoding, Foxglove channels, MCAP; done in the loop's idle time).
+    Figures that hold on a loaded machine, unlike the flight ratios of ``bench_loop``."""
+    vehicle, gains, sc = load_vehicle(), load_gains(), load_scenario("case-b")
+    world, ref = World(vehicle, sc), make_reference(sc.trajectory)
+    ctrl = TlcController(vehicle, gains, sc.control_hz)
+    steps = []
+    for _ in range(n):
+        t = world.t_s
+        nav, r = wire_sample(world.sample()), ref(t)
+        cmd = ctrl.step(nav, r, t)
+        steps.append((nav, r, t, cmd))
+        world.advance(cmd)
+    rx, tx = bytes(range(99)), bytes(range(41))  # a sample's two frames, a command's frame
+    with tempfile.TemporaryDirectory() as tmp:
+        w = FlightLogWriter(Path(tmp) / "step.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0)
+        w._idle_at = time.monotonic() + 3600.0  # keep the writer thread out: all the work via idle_work
+        rec = Recorder(w, True, ctrl)
+        taps = work = 0.0
+        clock = time.thread_time
+        for i, (nav, r, t, cmd) in enumerate(steps):  # as in a flight: a step's records, then the idle time drains them
+            t0 = clock()
+            rec.raw("rx", 0.0, rx)
+            rec.step(0.0, nav, r, t, cmd)
+            rec.raw("tx", 0.0, tx)
+            if i % 5 == 0:
+                rec.rpm(0.0, i % 4, 4700.0)
+            t1 = clock()
+            while w.idle_work():
+                pass
+            taps += t1 - t0
+            work += clock() - t1
+        w.close()
+    return {"loop_taps_us_per_sample": round(taps / n * 1e6, 2), "writer_work_us_per_sample": round(work / n * 1e6, 2),
+            "samples": n}
+
+
 def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) -> dict:
     """A real SITL process and the companion loop in this process, over UDP loopback."""
     ready = Path(tempfile.mkdtemp()) / "ready"
     cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", scenario,
-           "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready)]
+           "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready), "--quiet"]
     if lockstep:
         cmd.append("--lockstep")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -155,33 +194,51 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) 
     return out
 
 
-def bench_loop(duration_s: float, rt_duration_s: float) -> dict:
+def _median(xs: list[float]) -> float:
+    s = sorted(xs)
+    n = len(s)
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+
+
+def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
+    """Flights with and without a log, alternated in ``pairs`` so load changes hit both alike (medians)."""
     res = {}
+    plain, logged, sizes = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
-        plain = _flight(True, "case-b", duration_s, None)
-        logged = _flight(True, "case-b", duration_s, Path(tmp) / "bench.mcap")
-        size = (Path(tmp) / "bench.mcap").stat().st_size
+        for k in range(pairs):
+            plain.append(_flight(True, "case-b", duration_s, None))
+            path = Path(tmp) / f"bench-{k}.mcap"
+            logged.append(_flight(True, "case-b", duration_s, path))
+            sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
+        rt_plain = _flight(False, "hover", rt_duration_s, None)
+        rt_logged = _flight(False, "hover", rt_duration_s, Path(tmp) / "bench-rt.mcap")
+    factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
+    factor_log = [f["sim_time_s"] / f["wall_s"] for f in logged]
+    ratios = [b / a for a, b in zip(factor, factor_log)]
     res["lockstep"] = {
-        "sim_s": plain["sim_time_s"], "wall_s": round(plain["wall_s"], 3),
-        "real_time_factor": round(plain["sim_time_s"] / plain["wall_s"], 2),
-        "latency_us": plain["latency_us"], "ok": plain["ok"],
+        "sim_s": plain[0]["sim_time_s"], "wall_s": round(_median([f["wall_s"] for f in plain]), 3),
+        "real_time_factor": round(_median(factor), 2), "real_time_factors": [round(x, 2) for x in factor],
+        "latency_us": plain[len(plain) // 2]["latency_us"], "ok": all(f["ok"] for f in plain),
     }
     res["lockstep_logged"] = {
-        "real_time_factor": round(logged["sim_time_s"] / logged["wall_s"], 2),
-        "latency_us": logged["latency_us"], "ok": logged["ok"],
-        "log_bytes_per_flight_minute": round(size / max(1e-9, logged["sim_time_s"]) * 60.0),
+        "real_time_factor": round(_median(factor_log), 2), "real_time_factors": [round(x, 2) for x in factor_log],
+        "latency_us": logged[len(logged) // 2]["latency_us"], "ok": all(f["ok"] for f in logged),
+        "log_bytes_per_flight_minute": round(_median(sizes)),
     }
-    p50, p50_log = plain["latency_us"]["p50"], logged["latency_us"]["p50"]
+    p50, p50_log = res["lockstep"]["latency_us"]["p50"], res["lockstep_logged"]["latency_us"]["p50"]
+    rt_p99, rt_p99_log = rt_plain["latency_us"]["p99"], rt_logged["latency_us"]["p99"]
     res["logging_overhead"] = {
         "latency_p50_added_us": round(p50_log - p50, 1),
-        "latency_p99_added_us": round(logged["latency_us"]["p99"] - plain["latency_us"]["p99"], 1),
         "fraction_of_250hz_period_p50": round((p50_log - p50) / 4000.0, 4),
-        "real_time_factor_ratio": round(res["lockstep_logged"]["real_time_factor"] /
-                                        res["lockstep"]["real_time_factor"], 3),
+        "real_time_factor_ratio": round(_median(ratios), 3),  # lockstep, with / without logging
+        "real_time_factor_ratios": [round(x, 3) for x in ratios],
+        "real_time_latency_p99_us": {"without": round(rt_p99, 1), "with": round(rt_p99_log, 1)},
+        "real_time_latency_p99_ratio": round(rt_p99_log / rt_p99, 3),
     }
-    rt = _flight(False, "hover", rt_duration_s, None)
-    res["real_time"] = {"sim_s": rt["sim_time_s"], "latency_us": rt["latency_us"],
-                        "period_jitter_us": rt.get("period_jitter_us"), "ok": rt["ok"]}
+    res["real_time"] = {"sim_s": rt_plain["sim_time_s"], "latency_us": rt_plain["latency_us"],
+                        "period_jitter_us": rt_plain.get("period_jitter_us"), "ok": rt_plain["ok"]}
+    res["real_time_logged"] = {"sim_s": rt_logged["sim_time_s"], "latency_us": rt_logged["latency_us"],
+                               "period_jitter_us": rt_logged.get("period_jitter_us"), "ok": rt_logged["ok"]}
     return res
 
 
@@ -207,8 +264,9 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     out.update(bench_codec(2000 if quick else 20000))
     out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
+    out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
-    out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 10.0))
+    out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 20.0, 1 if quick else 3))
     out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
     if soak_s > 0:
         out["memory_soak"] = bench_memory(soak_s)
@@ -219,6 +277,9 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
         "lockstep_real_time_factor>=20": out["lockstep"]["real_time_factor"] >= 20,
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
+        "lockstep_factor_with_log>=95%": out["logging_overhead"]["real_time_factor_ratio"] >= 0.95,
+        "real_time_latency_p99_with_log<=105%": out["logging_overhead"]["real_time_latency_p99_ratio"] <= 1.05,
+        "log_bytes_per_flight_minute<=4MB": out["lockstep_logged"]["log_bytes_per_flight_minute"] <= 4_000_000,
         "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
         "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
     }

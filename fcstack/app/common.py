@@ -1,4 +1,4 @@
-"""Opening what a run needs at the edges: links, signing keys, flight logs."""
+"""Opening what a run needs at the edges: links, signing keys, flight logs, the live view and status line."""
 
 from __future__ import annotations
 
@@ -6,16 +6,22 @@ import time
 from collections.abc import Callable
 
 from fcstack.config.signing_key import load_key
+from fcstack.core.controller import Controller
 from fcstack.core.errors import InputError
 from fcstack.core.params import Scenario
+from fcstack.core.taps import NO_TAP, FanOut
 from fcstack.link.signing import MavlinkSigning
-from fcstack.logs import FlightLogWriter
+from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME, FlightLogWriter
+from fcstack.runtime.idle import IdleWork
+from fcstack.runtime.live import LiveView, parse_address
 from fcstack.runtime.record import open_log
+from fcstack.runtime.status import StatusLine
 from fcstack.sim.metrics import TruthGrader
 from fcstack.trajectory import make_reference
 from fcstack.transport import LinkError, Transport, open_link
 
 Progress = Callable[[str], None]
+STATUS_PERIOD_S = 0.25  # how often a run hands its status line to the ``status`` callback
 
 
 def no_progress(text: str) -> None:
@@ -47,3 +53,37 @@ def open_flight_log(path: str | None, no_log: bool, kind: str, config: dict, att
 def truth_grader(scenario: Scenario) -> TruthGrader | None:
     """Grades the true state against the scenario's reference (position scenarios only)."""
     return TruthGrader(make_reference(scenario.trajectory)) if scenario.mode == "position" else None
+
+
+def check_foxglove(address: str | None) -> None:
+    """Refuse a bad ``--foxglove`` address before anything starts (``LiveViewError``, an InputError)."""
+    if address:
+        parse_address(address)
+
+
+def open_live_view(address: str | None, writer: FlightLogWriter | None, lockstep: bool, kind: str,
+                   progress: Progress) -> LiveView | None:
+    """The Foxglove live view on ``address`` (None: none), sharing the log ``writer`` when there is one."""
+    if not address:
+        return None
+    view = LiveView(address, writer, TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME, name=f"fcstack {kind}")
+    progress(f"live view on {view.address} (Foxglove: Open connection, Foxglove WebSocket)")
+    return view
+
+
+def status_line(status: Progress | None, controller: Controller | None = None) -> StatusLine | None:
+    """A tap handing the run's status line to ``status`` a few times a second (None: no status line)."""
+    return None if status is None else StatusLine(status, controller, STATUS_PERIOD_S)
+
+
+def idle_link(link: Transport, writer: FlightLogWriter | None) -> Transport:
+    """The link as the loop sees it: the log is written in the loop's waiting time (``runtime.idle``)."""
+    return link if writer is None else IdleWork(link, writer.idle_work)
+
+
+def join_taps(*taps):
+    """The given taps (None entries left out) as one: ``NO_TAP``, the only one, or a ``FanOut``."""
+    present = [t for t in taps if t is not None]
+    if not present:
+        return NO_TAP
+    return present[0] if len(present) == 1 else FanOut(*present)

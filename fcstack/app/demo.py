@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fcstack.app.common import Progress, no_progress
+from fcstack.app.common import Progress, check_foxglove, no_progress
 from fcstack.app.fly import FlyOptions, run_fly
 from fcstack.app.logs import plot_log
 from fcstack.config import load_scenario
@@ -28,16 +28,20 @@ class DemoOptions:
     duration_s: float | None = None  # None: the scenario's
     real_time: bool = False
     plots: bool = True
+    foxglove: str | None = None  # HOST:PORT: stream the companion's flight live to Foxglove
+    quiet: bool = False  # no status line
 
 
-def run_demo(opts: DemoOptions, progress: Progress = no_progress) -> dict:
-    """The result: the output folder, the companion's and the SITL's summaries, the true tracking, plots."""
+def run_demo(opts: DemoOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
+    """The result: the output folder, the companion's and the SITL's summaries, the true tracking, plots.
+    ``status``: where the flight's status line goes (unless ``opts.quiet``)."""
+    check_foxglove(opts.foxglove)
     scenario = load_scenario(opts.scenario)  # fail early on a bad name
     out = Path(opts.out or Path("flights") / time.strftime("demo-%Y%m%d-%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)
     ready = Path(tempfile.mkdtemp()) / "ready"
     sitl_cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", opts.scenario,
-                "--json", "--ready-file", str(ready), "--log", str(out / "sitl.mcap")]
+                "--json", "--ready-file", str(ready), "--log", str(out / "sitl.mcap"), "--quiet"]
     if not opts.real_time:
         sitl_cmd.append("--lockstep")
     if opts.duration_s:
@@ -54,7 +58,7 @@ def run_demo(opts: DemoOptions, progress: Progress = no_progress) -> dict:
         fly_summary = run_fly(FlyOptions(
             connect=f"udpout:{addr}", trajectory="spiral" if scenario.trajectory.kind == "spiral" else "hover",
             log=str(out / "flight.mcap"), duration_s=opts.duration_s or scenario.duration_s,
-            rate_hz=scenario.control_hz), progress)
+            rate_hz=scenario.control_hz, foxglove=opts.foxglove, quiet=opts.quiet), progress, status)
         sitl_out, _ = proc.communicate(timeout=30)
         sitl_summary = json.loads(sitl_out) if sitl_out.strip() else {}
     finally:

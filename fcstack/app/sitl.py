@@ -9,17 +9,21 @@ from pathlib import Path
 
 from fcstack.app.common import (
     Progress,
+    check_foxglove,
+    idle_link,
+    join_taps,
     no_progress,
     open_flight_log,
+    open_live_view,
     open_transport,
     signing_from_file,
+    status_line,
     truth_grader,
 )
 from fcstack.app.fly import DEFAULT_PORT, LOCKSTEP_SPIN_S
 from fcstack.app.realtime import apply_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
-from fcstack.core.taps import NO_TAP, FanOut
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.runtime.loop import run
@@ -43,10 +47,14 @@ class SitlOptions:
     no_log: bool = False
     realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
     cpu: int | None = None  # pin to this core
+    foxglove: str | None = None  # HOST:PORT: stream the true state live to Foxglove
+    quiet: bool = False  # no status line
 
 
-def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
-    """Serve the plant until the run ends; its summary."""
+def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
+    """Serve the plant until the run ends; its summary. ``status``: where the status line goes, a few
+    times a second (unless ``opts.quiet``)."""
+    check_foxglove(opts.foxglove)
     vehicle, scenario = load_vehicle(opts.vehicle), load_scenario(opts.scenario)
     if opts.duration_s is not None and not opts.duration_s > 0:
         raise InputError("--duration must be > 0")
@@ -64,9 +72,17 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
     except BaseException:
         link.close()
         raise
-    rec = Recorder(writer, opts.lockstep) if writer is not None else None
+    try:
+        live = open_live_view(opts.foxglove, writer, opts.lockstep, "sitl", progress)
+    except BaseException:
+        link.close()
+        if writer is not None:
+            writer.close()
+        raise
+    sink = live.sink if live else writer
+    rec = Recorder(sink, opts.lockstep) if sink is not None else None
     grader = truth_grader(scenario)
-    tap = FanOut(*(t for t in (rec, grader) if t is not None)) if rec or grader else NO_TAP
+    tap = join_taps(rec, grader, status_line(None if opts.quiet else status))
     board = BoardCore(vehicle, scenario, opts.lockstep, time.monotonic(), opts.duration_s,
                       codec=MavlinkCodec(*BOARD, signing=signing, peer=COMPANION, datagrams=link.datagrams), tap=tap)
     addr = link.local_address if isinstance(link, UdpTransport) else None
@@ -76,7 +92,8 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
         if opts.ready_file:
             Path(opts.ready_file).write_text(f"{where}\n")
         progress(f"scenario {scenario.name}, {'lockstep' if opts.lockstep else 'real time'}, listening on {where}")
-        run(link, board, raw_tap=rec.raw if rec else None, spin_s=LOCKSTEP_SPIN_S if opts.lockstep else 0.0,
+        run(idle_link(link, sink), board, raw_tap=rec.raw if rec else None,
+            spin_s=LOCKSTEP_SPIN_S if opts.lockstep else 0.0,
             wake_early_s=0.0 if opts.lockstep else REAL_TIME_WAKE_EARLY_S)
     except KeyboardInterrupt:
         interrupted = True
@@ -90,6 +107,8 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress) -> dict:
                 link.send(data)
     finally:
         link.close()
+        if live is not None:
+            live.close()
         if writer is not None:
             writer.close()
     summary = board.summary()

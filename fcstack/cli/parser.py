@@ -9,6 +9,7 @@ from fcstack.app.fly import DEFAULT_PORT
 from fcstack.app.realtime import DEFAULT_PRIORITY
 from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
+from fcstack.runtime.live import DEFAULT_FOXGLOVE
 
 CAMPAIGN_HELP = """\
 fly a Monte Carlo campaign of dispersed flights, or one draw of it again
@@ -47,6 +48,13 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu", type=int, metavar="K", help="pin the process to core K")
 
 
+def _add_view(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--foxglove", nargs="?", const=DEFAULT_FOXGLOVE, metavar="HOST:PORT",
+                   help=f"stream the flight live to Foxglove over WebSocket (default address {DEFAULT_FOXGLOVE}; "
+                   "in Foxglove: Open connection, Foxglove WebSocket, ws://HOST:PORT)")
+    p.add_argument("--quiet", action="store_true", help="no status line on stderr during the run")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="fcstack",
@@ -83,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     _add_realtime(p)
     _add_log(p)
+    _add_view(p)
 
     p = sub.add_parser("fly", help="fly a trajectory with the TLC controller over MAVLink",
                        description="The companion stack: heartbeats, arms, runs the TLC cascade on each "
@@ -111,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p, scenario=False)
     _add_realtime(p)
     _add_log(p)
+    _add_view(p)
 
     p = sub.add_parser("demo", help="the main job: a Case B spiral flown over MAVLink against the SITL",
                        description="Starts `fcstack sitl` in lockstep on a free loopback port, flies the Case B "
@@ -122,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--real-time", action="store_true", help="run the SITL in real time instead of lockstep")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    _add_view(p)
 
     p = sub.add_parser("board", help="board emulator on a pty or serial port",
                        description="The bundled plant as a flight-controller board on a serial line: a new "
@@ -182,6 +193,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "gains, events (arm, disarm, watchdogs, rejected input) and whether it is complete.")
     q.add_argument("file", help="MCAP flight log")
     q.add_argument("--json", action="store_true", help="print one JSON object")
+    q = lsub.add_parser("export", help="write the raw MAVLink as a .tlog, the main channels as CSV",
+                        description="Export a flight log: --tlog writes a standard timestamped MAVLink telemetry "
+                        "log (both directions; mavlogdump.py, MAVExplorer, QGroundControl and Mission Planner read "
+                        "it); --csv writes one CSV per main channel (/nav, /reference, /control, ...).")
+    q.add_argument("file", help="MCAP flight log")
+    q.add_argument("--tlog", metavar="OUT", help="telemetry log to write (never overwritten)")
+    q.add_argument("--csv", metavar="DIR", help="folder for the CSV files")
 
     p = sub.add_parser("replay", help="replay a flight log through the controller and compare",
                        description="Feed the logged navigation samples and references through the controller "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shlex
 import sys
+import time
 import tomllib
 
 from fcstack import __version__
@@ -34,18 +35,29 @@ def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, e
 
 
 class Recorder:
-    """A ``FlightTap`` and a ``BoardTap`` that writes log records. Log time: the sample's time in lockstep,
-    else monotonic."""
+    """A ``FlightTap`` and a ``BoardTap`` that writes log records.
+
+    Log time is UTC in both modes, read once when the recorder starts: in lockstep that instant plus
+    the samples' time since the first sample (the log plays back at the simulated pace), in real time
+    plus the monotonic clock's advance (immune to clock steps during the flight). A live view
+    (``fcstack.runtime.live.LiveView``) shares the writer, so it gets the same records.
+    """
 
     def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None):
         self.w, self.lockstep, self.controller = writer, lockstep, controller
-        self.last_ns = 0
+        self.start_ns = time.time_ns()
+        self._mono0 = time.monotonic()
+        self._stamp0: int | None = None
+        self.last_ns = self.start_ns
 
     def _t(self, now_s: float, stamp_ms: int | None = None) -> int:
-        if self.lockstep and stamp_ms is not None:
-            self.last_ns = stamp_ms * 1_000_000
-        elif not self.lockstep:
-            self.last_ns = int(now_s * 1e9)
+        if self.lockstep:
+            if stamp_ms is not None:
+                if self._stamp0 is None:
+                    self._stamp0 = stamp_ms
+                self.last_ns = max(self.last_ns, self.start_ns + (stamp_ms - self._stamp0) * 1_000_000)
+        else:
+            self.last_ns = self.start_ns + int((now_s - self._mono0) * 1e9)
         return self.last_ns
 
     def step(self, now_s: float, s: NavSample, ref: Reference, t: float, cmd) -> None:
@@ -63,6 +75,7 @@ class Recorder:
         if self.controller is not None:
             tel = self.controller.telemetry()
             saturated = tel.pop("saturated")
+            del tel["motor_cmd_rad_s"], tel["t_s"]  # on /motor_cmd and /reference already
             tel["time_boot_ms"] = s.time_boot_ms
             w.write("/control", ns, tel)
         w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
@@ -85,7 +98,7 @@ class Recorder:
         self.w.event(self._t(now_s), kind, text)
 
     def raw(self, direction: str, now_s: float, data: bytes) -> None:
-        self.w.write_raw(direction, self.last_ns if self.lockstep else int(now_s * 1e9), data)
+        self.w.write_raw(direction, self.last_ns if self.lockstep else self._t(now_s), data)
 
     def link(self, now_s: float, counters: dict) -> None:
         self.w.write("/link", self._t(now_s), counters)
