@@ -14,6 +14,7 @@ from fcstack.config import load_gains, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.types import NavSample, Reference
 from fcstack.logs import LogError, read_log
+from fcstack.logs.validate import attachment_text
 from fcstack.runtime.record import Recorder, open_log
 
 
@@ -60,8 +61,9 @@ def controller_from_log(log, gains_path=None, structure=None) -> TlcController:
     for name in ("vehicle.toml", "gains.toml"):
         if name not in log.attachments:
             raise LogError(f"{log.path}: the attachment {name} is missing")
-    vehicle = load_vehicle(text=log.attachments["vehicle.toml"].decode(), label=f"{log.path}:vehicle.toml")
-    logged = log.attachments["gains.toml"].decode()
+    vehicle = load_vehicle(text=attachment_text(log.path, "vehicle.toml", log.attachments["vehicle.toml"]),
+                           label=f"{log.path}:vehicle.toml")
+    logged = attachment_text(log.path, "gains.toml", log.attachments["gains.toml"])
     if gains_path:
         # A partial file changes only the gains it names; the structure is the file's, unless told.
         gains = load_gains(gains_path, base=logged)

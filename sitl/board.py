@@ -189,10 +189,6 @@ class BoardCore:
         self._go(BoardEvent.FINISH)
         self.failed, self.reason = failed, reason
         if was_armed:
-            # Say why before the disarmed heartbeat, so the companion can tell its user (chunks of 50 bytes).
-            severity = mavlink.MAV_SEVERITY_ERROR if failed else mavlink.MAV_SEVERITY_INFO
-            for i in range(0, min(len(reason), 200), 50):
-                self._send(self.codec.statustext(reason[i:i + 50], severity))
             self._send(self._heartbeat())
         self._event(now_s, "error" if failed else "info", reason)
 

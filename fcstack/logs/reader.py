@@ -27,6 +27,7 @@ from fcstack.logs.schema import (
     META_FCSTACK,
     RAW_TOPICS,
 )
+from fcstack.logs.validate import check_record
 
 # A short or damaged tail shows up as any of these: EOF, struct, record length, CRC (ValueError),
 # zstd or lz4 (RuntimeError) decompression, or a huge bogus length.
@@ -239,6 +240,8 @@ def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message,
     if direction is not None:
         log.raw[direction].append(RawFrame(message.log_time, direction, bytes(data)))
         return
+    if not (isinstance(data, dict) and "undecodable" in data):  # a damaged message is kept as such, counted
+        check_record(log.path, topic, data)  # valid MCAP with the wrong content is a LogError here, not later
     log.messages.setdefault(topic, []).append(LogRecord(message.log_time, data))
 
 

@@ -226,7 +226,8 @@ class Companion:
         else:
             if self.state is FlightState.FLYING:
                 self._event(now_s, "disarm", "the board reports it is disarmed")
-                said = f": {self.stats.statustext[-1]}" if self.stats.statustext else ""
+                said = (f": {self.stats.statustext[-1]}" if self.stats.statustext
+                        else " (its own run may be shorter than this flight's duration)")
                 self.exit_code, self.reason = 1, f"the board disarmed during the flight{said}"
                 self._go(FlightEvent.BOARD_DISARMED)
             elif self.state is FlightState.DISARMING:

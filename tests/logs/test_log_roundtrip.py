@@ -147,11 +147,12 @@ def test_non_finite_and_numpy_values_are_written_as_strict_json(tmp_path):
 
 
 def test_protobuf_channels_keep_non_finite_values_and_take_numpy(tmp_path):
-    nav = {**SAMPLES["/nav"], "pos_ned_m": np.array([math.nan, math.inf, -1.0]), "time_boot_ms": np.uint32(9)}
+    control = {**SAMPLES["/control"], "pos_err_m": np.array([math.nan, math.inf, -1.0]), "time_boot_ms": np.uint32(9)}
     with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
-        w.write("/nav", 1, nav)
-    got = read_log(tmp_path / "a.mcap").topic("/nav")[0].data
-    assert math.isnan(got["pos_ned_m"][0]) and got["pos_ned_m"][1:] == [math.inf, -1.0] and got["time_boot_ms"] == 9
+        w.write("/control", 1, control)
+    got = read_log(tmp_path / "a.mcap").topic("/control")[0].data
+    assert math.isnan(got["pos_err_m"][0]) and got["pos_err_m"][1] == math.inf and got["time_boot_ms"] == 9
+    # (A NaN in /nav, which replay flies, is hostile content: tests/logs/test_hostile_logs.py.)
 
 
 def test_unencodable_message_is_reported_not_silently_lost(tmp_path):

@@ -1,0 +1,71 @@
+"""A log that is valid MCAP with fcstack's metadata but hostile content: replay, plot and log info answer
+with one line and exit status 2, never a traceback."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+ROOT = Path(__file__).resolve().parents[2]
+V1 = ROOT / "tests" / "data" / "logs" / "v1-fly.mcap"
+
+
+def rewrite(src: Path, dst: Path, nav=None, attachment=None) -> Path:
+    """``src`` again with every /nav record replaced by ``nav(data)`` and the gains attachment by
+    ``attachment``: still valid MCAP, still fcstack's metadata."""
+    with open(src, "rb") as f_in, open(dst, "wb") as f_out:
+        reader = make_reader(f_in)
+        w = Writer(f_out)
+        w.start(profile="", library="test")
+        schemas, channels = {}, {}
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
+                                                          schemas.get(channel.schema_id, 0), channel.metadata)
+            data = message.data
+            if channel.topic == "/nav" and nav is not None:
+                data = json.dumps(nav(json.loads(data))).encode()
+            w.add_message(channels[channel.id], message.log_time, data, message.publish_time)
+        for m in reader.iter_metadata():
+            w.add_metadata(m.name, m.metadata)
+        for a in reader.iter_attachments():
+            data = attachment if (attachment is not None and a.name == "gains.toml") else a.data
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, data)
+        w.finish()
+    return dst
+
+
+def fcstack(*args: str):
+    return subprocess.run([sys.executable, "-m", "fcstack", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("case", ["list", "missing-key", "string-number", "nan-position", "not-utf8"])
+def test_hostile_content_is_one_line_and_exit_2(tmp_path, case):
+    nav = {"list": lambda d: [1, 2, 3],
+           "missing-key": lambda d: {k: v for k, v in d.items() if k != "vel_ned_m_s"},
+           "string-number": lambda d: {**d, "pos_ned_m": ["1", "2", "3"]},
+           "nan-position": lambda d: {**d, "pos_ned_m": [float("nan"), 0.0, 0.0]}}.get(case)
+    log = rewrite(V1, tmp_path / f"{case}.mcap", nav=nav, attachment=b"\xff\xfe bad" if case == "not-utf8" else None)
+    for args in (["replay", str(log)], ["plot", str(log), "-o", str(tmp_path / "plots")]):
+        if case == "not-utf8" and args[0] == "plot":
+            continue  # plots read no parameter file
+        run = fcstack(*args)
+        assert run.returncode == 2, (args, run.stderr)
+        assert run.stderr.startswith("fcstack: error: ") and run.stderr.count("\n") == 1, run.stderr
+    assert fcstack("log", "info", str(log)).returncode in (0, 2)  # info reads no /nav field: either is fine
+
+
+def test_the_unmodified_log_still_replays_exactly(tmp_path):
+    log = rewrite(V1, tmp_path / "same.mcap")
+    run = fcstack("replay", str(log), "--json")
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["max_abs_diff_rad_s"] == 0.0
