@@ -25,6 +25,7 @@ from fcstack.app.board_common import (
 from fcstack.app.board_qemu import run_board_qemu
 from fcstack.app.common import (
     Progress,
+    board_summary,
     no_progress,
     open_flight_log,
     open_transport,
@@ -111,8 +112,5 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
             capture.close()
         if writer is not None:
             writer.close()
-    summary = board.summary()
-    summary["interrupted"] = interrupted
-    if grader is not None and grader.summary() is not None:
-        summary["truth"] = grader.summary()
+    summary = board_summary(board, grader, interrupted)
     return with_line(summary, link, device, writer)

@@ -87,3 +87,13 @@ def join_taps(*taps):
     if not present:
         return NO_TAP
     return present[0] if len(present) == 1 else FanOut(*present)
+
+
+def board_summary(board, grader: TruthGrader | None, interrupted: bool) -> dict:
+    """A board run's summary (``BoardCore.summary``) with how it ended and, for a position scenario, the
+    tracking of the true state."""
+    summary = board.summary()
+    summary["interrupted"] = interrupted
+    if grader is not None and grader.summary() is not None:
+        summary["truth"] = grader.summary()
+    return summary

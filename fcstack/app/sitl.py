@@ -9,6 +9,7 @@ from pathlib import Path
 
 from fcstack.app.common import (
     Progress,
+    board_summary,
     check_foxglove,
     idle_link,
     join_taps,
@@ -111,10 +112,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
             live.close()
         if writer is not None:
             writer.close()
-    summary = board.summary()
-    summary["interrupted"] = interrupted
-    if grader is not None and grader.summary() is not None:
-        summary["truth"] = grader.summary()
+    summary = board_summary(board, grader, interrupted)
     # udpin drops datagrams from any address but the companion's before the codec sees them.
     if isinstance(link, UdpTransport):
         summary["link"]["dropped_foreign"] = link.dropped_foreign
