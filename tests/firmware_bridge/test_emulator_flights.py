@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
+from rt_procs import REALTIME_ARGS
 
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
@@ -54,7 +55,7 @@ class Board:
 def board(tmp_path: Path, *args: str):
     ready = tmp_path / f"board-{time.monotonic_ns()}.ready"
     log = [] if "--log" in args else ["--no-log"]
-    proc = subprocess.Popen(fcstack("board", "--pty", "--json", "--ready-file", str(ready), *log, *args), cwd=REPO,
+    proc = subprocess.Popen(fcstack("board", "--pty", "--json", "--ready-file", str(ready), *REALTIME_ARGS, *log, *args), cwd=REPO,
                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         end = time.monotonic() + 30.0
@@ -80,7 +81,7 @@ class Flight:
 def fly(device: str, *args: str, timeout_s: float = 120.0, baud: int = BAUD) -> Flight:
     log = [] if "--log" in args else ["--no-log"]
     t0 = time.monotonic()
-    done = subprocess.run(fcstack("fly", "--connect", f"{device},{baud}", "--json", "--wait", "20", *log, *args),
+    done = subprocess.run(fcstack("fly", "--connect", f"{device},{baud}", "--json", "--wait", "20", *REALTIME_ARGS, *log, *args),
                           cwd=REPO, env=ENV, capture_output=True, text=True, timeout=timeout_s)
     wall = time.monotonic() - t0
     assert "Traceback" not in done.stderr, done.stderr
@@ -88,7 +89,8 @@ def fly(device: str, *args: str, timeout_s: float = 120.0, baud: int = BAUD) -> 
 
 
 def start_fly(device: str, *args: str) -> subprocess.Popen:
-    return subprocess.Popen(fcstack("fly", "--connect", f"{device},{BAUD}", "--json", "--no-log", "--wait", "20", *args),
+    return subprocess.Popen(fcstack("fly", "--connect", f"{device},{BAUD}", "--json", "--no-log", "--wait", "20", *REALTIME_ARGS,
+                                    *args),
                             cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 

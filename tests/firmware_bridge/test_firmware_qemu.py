@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 from fw_sim import PyBoard, fly_in_process
 from pymavlink.dialects.v20 import common as mavlink
+from rt_procs import REALTIME_ARGS
 from test_emulator_flights import (
     ENV,
     REPO,
@@ -58,7 +59,7 @@ def elf(tmp_path_factory):
 def qemu_board(tmp_path: Path, elf: str, *args: str):
     ready = tmp_path / f"qemu-{time.monotonic_ns()}.ready"
     proc = subprocess.Popen(fcstack("board", "--qemu", "--firmware", elf, "--json", "--no-log", "--ready-file",
-                                    str(ready), *args),
+                                    str(ready), *REALTIME_ARGS, *args),
                             cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         end = time.monotonic() + 60.0

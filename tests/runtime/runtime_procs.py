@@ -18,24 +18,14 @@ import threading
 import time
 from pathlib import Path
 
+from rt_procs import REALTIME_ARGS
+
 ROOT = Path(__file__).resolve().parents[2]
 # A child's start (imports, sockets) takes well under a second on an idle machine and many on a busy one:
 # waits for it are generous, since they bound a failure, not the behaviour under test.
 STARTUP_S = 60.0
 # PYTHONFAULTHANDLER: a child that hangs is sent SIGABRT, so its stderr shows where it was.
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1"}
-
-
-def _realtime_allowed() -> bool:
-    """Whether this machine lets a process take SCHED_FIFO (root with CAP_SYS_NICE, or an rtprio limit)."""
-    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, "
-                            "os.sched_param(1))"], capture_output=True, timeout=30)
-    return probe.returncode == 0
-
-
-# Processes whose timing a test asserts run at real-time priority where the machine allows it, so a busy
-# machine (the CPU hogs of `pytest --cpu-hog 2`) delays them by microseconds, not by time slices.
-REALTIME_ARGS: tuple[str, ...] = ("--realtime-priority", "20") if _realtime_allowed() else ()
 
 
 class Proc:
