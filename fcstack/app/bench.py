@@ -283,6 +283,9 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
         "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
         "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
     }
+    rt = out["lockstep_busy_machine"].get("realtime_priority")
+    if rt is not None:
+        out["targets"]["lockstep_with_hog_at_realtime_priority>=10"] = rt["real_time_factor_with_hog"] >= 10
     c = out["campaign"]
     out["targets"]["campaign_vehicle_s_per_s_per_core>=1000"] = max(c["vehicle_s_per_s_per_core"].values()) >= 1000
     out["targets"]["campaign_2_workers>=1.7x"] = c["scaling"]["speedup_2_vs_1_workers"] >= 1.7

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
@@ -40,3 +41,25 @@ def apply_realtime(priority: int | None, cpu: int | None) -> dict:
         raise InputError(f"--realtime-priority {priority}: cannot lock memory ({os.strerror(err)}): {_GRANT}")
     applied.update(priority=priority, policy="SCHED_FIFO", memory_locked=True)
     return applied
+
+
+def realtime_allowed() -> bool:
+    """Whether this process may take SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)."""
+    before = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(os.sched_get_priority_min(os.SCHED_FIFO)))
+    except PermissionError:
+        return False
+    os.sched_setscheduler(0, before[0], before[1])
+    return True
+
+
+@contextlib.contextmanager
+def realtime_scheduling(priority: int):
+    """SCHED_FIFO at ``priority`` for the body only (a benchmark's measured part), then the policy before."""
+    before = os.sched_getscheduler(0), os.sched_getparam(0)
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, before[0], before[1])
