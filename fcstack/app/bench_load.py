@@ -98,7 +98,9 @@ def bench_memory(duration_s: float) -> dict:
 
     def sample(pid: int) -> None:
         with contextlib.suppress(OSError):  # the SITL has just exited
-            samples.append((time.monotonic() - t0, _rss_mb(), _rss_mb(pid)))
+            sitl_mb = _rss_mb(pid)
+            if sitl_mb > 0.0:  # 0 once it has exited, before it is reaped
+                samples.append((time.monotonic() - t0, _rss_mb(), sitl_mb))
 
     realtime = realtime_allowed()
     out = _lockstep_flight("hover", duration_s, sample, realtime=realtime)

@@ -10,7 +10,10 @@ import os
 from fcstack.core.errors import InputError
 
 DEFAULT_PRIORITY = 50
-_MCL_CURRENT, _MCL_FUTURE = 1, 2
+# MCL_ONFAULT (Linux 4.4+) locks each page as it is first touched instead of faulting in every mapping at
+# once: the loop's pages stay resident after warm-up, without locking hundreds of MB of untouched library
+# mappings and thread stacks (about 370 MB for the SITL's imports, against 97 MB in use).
+_MCL_CURRENT, _MCL_FUTURE, _MCL_ONFAULT = 1, 2, 4
 _GRANT = ("run it as root, or grant the capability (sudo setcap cap_sys_nice,cap_ipc_lock+ep $(readlink -f "
           "$(which python3))), or allow it in /etc/security/limits.conf (@realtime - rtprio 99, "
           "@realtime - memlock unlimited)")
@@ -36,7 +39,8 @@ def apply_realtime(priority: int | None, cpu: int | None) -> dict:
     except PermissionError:
         raise InputError(f"--realtime-priority {priority}: SCHED_FIFO not permitted: {_GRANT}") from None
     libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-    if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+    if (libc.mlockall(_MCL_CURRENT | _MCL_FUTURE | _MCL_ONFAULT) != 0
+            and libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0):  # an older kernel: lock it all
         err = ctypes.get_errno()
         raise InputError(f"--realtime-priority {priority}: cannot lock memory ({os.strerror(err)}): {_GRANT}")
     applied.update(priority=priority, policy="SCHED_FIFO", memory_locked=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from array import array
+
 
 def percentile(xs, q: float) -> float:
     if not xs:
@@ -13,26 +15,33 @@ def percentile(xs, q: float) -> float:
 
 class Window:
     """The newest ``size`` values of a stream in a fixed ring (percentiles over them), with the count and the
-    maximum over all of it: statistics that cost the same memory after a minute as after a day."""
+    maximum over all of it: statistics that cost the same memory after a minute as after a day. The ring is
+    allocated whole at the start (doubles, no float objects), so memory does not grow while it fills."""
 
-    __slots__ = ("size", "values", "count", "max", "_i")
+    __slots__ = ("size", "_ring", "count", "max", "_i")
 
     def __init__(self, size: int = 65536) -> None:
         self.size = size
-        self.values: list[float] = []
+        self._ring = array("d", bytes(8 * size))
         self.count = 0
         self.max = float("-inf")
         self._i = 0
 
     def add(self, x: float) -> None:
-        if len(self.values) < self.size:
-            self.values.append(x)
-        else:
-            self.values[self._i] = x
-            self._i = (self._i + 1) % self.size
+        self._ring[self._i] = x
+        self._i += 1
+        if self._i == self.size:
+            self._i = 0
         self.count += 1
         if x > self.max:
             self.max = x
+
+    @property
+    def values(self) -> array:
+        """The kept values (the newest ``size``), oldest first once the ring has wrapped."""
+        if self.count < self.size:
+            return self._ring[: self.count]
+        return self._ring[self._i:] + self._ring[: self._i]
 
     def __len__(self) -> int:
         return self.count
