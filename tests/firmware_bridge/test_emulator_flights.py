@@ -190,7 +190,9 @@ def test_500_hz_near_budget_flies_with_the_line_latency(tmp_path):
         assert down["max_queue_delay_ms"] >= 0.5
         assert f.summary["latency_us"]["n"] >= 0.95 * f.summary["samples"]
     assert 1.6 < s500["line_down"]["load"] / s250["line_down"]["load"] < 2.2
-    assert 1.6 < s500["line_up"]["load"] / s250["line_up"]["load"] < 2.2
+    # Upward the line carries the answers, which come only in flight: bytes, not the load over the whole run,
+    # whose length includes however long the companion took to start.
+    assert 1.6 < s500["line_up"]["bytes"] / s250["line_up"]["bytes"] < 2.2
 
     # The line's round trip against the control period: about a quarter of it at 250 Hz, half at 500 Hz.
     def share(hz):
