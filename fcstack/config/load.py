@@ -14,7 +14,18 @@ from typing import Any
 from fcstack.config.errors import ConfigError
 from fcstack.config.files import read_input_file
 from fcstack.config.table import Table, dump_toml, merged, read_toml
-from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
+from fcstack.core.params import (
+    Gains,
+    GroundContact,
+    LoopGains,
+    MotionLimits,
+    NavLimits,
+    Noise,
+    Pulse,
+    Scenario,
+    Trajectory,
+    Vehicle,
+)
 
 SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
 GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
@@ -30,6 +41,12 @@ VEHICLE_BOUNDS = {"mass_kg": (1e-3, 1e4), "gravity_m_s2": (0.1, 100.0), "jxx": (
                   "diagonal_m": (1e-3, 100.0), "rotor_inertia_kg_m2": (0.0, 1.0), "omega_max_rad_s": (1.0, 1e5),
                   "motor_zeta": (1e-3, 100.0), "motor_wn_rad_s": (0.1, 1e5), "cdv": (0.0, 1e3)}
 DELAY_BOUNDS_S = (0.0, 60.0)
+# Bounds of the motion limits (the vehicle file's [motion] table), by field name: also what a parameter set
+# from a ground station is checked against.
+MOTION_BOUNDS = {"vel_xy_m_s": (0.01, 100.0), "vel_z_up_m_s": (0.01, 50.0), "vel_z_down_m_s": (0.01, 50.0),
+                 "acc_xy_m_s2": (0.01, 100.0), "acc_z_m_s2": (0.01, 100.0), "jerk_m_s3": (0.01, 1e4),
+                 "yaw_rate_rad_s": (0.01, 20.0), "yaw_acc_rad_s2": (0.01, 200.0), "yaw_jerk_rad_s3": (0.01, 1e4)}
+FRICTION_BOUNDS = (0.0, 5.0)
 NOISE_BOUNDS = {"horizontal_m": (0.0, 1e4), "vertical_m": (0.0, 1e4), "velocity_m_s": (0.0, 1e3),
                 "roll_pitch_rad": (0.0, 10.0), "yaw_rad": (0.0, 10.0), "rate_rad_s": (0.0, 100.0),
                 "position_tau_s": (0.0, 1e6), "velocity_tau_s": (0.0, 1e6), "attitude_tau_s": (0.0, 1e6),
@@ -42,6 +59,7 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     top = Table(data, "", label)
     inertia, rotor, drag = top.table("inertia_kg_m2"), top.table("rotor"), top.table("drag")
     nav, nav_d = top.table("navigation_limits", optional=True), NavLimits()
+    motion, contact = _with_builtin_defaults(top, "motion"), _with_builtin_defaults(top, "ground_contact")
     v = Vehicle(
         name=top.string("name", "vehicle"),
         mass_kg=top.number("mass_kg", positive=True, within=VEHICLE_BOUNDS["mass_kg"]),
@@ -61,15 +79,24 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
         nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True, within=(1.0, 1e7)),
                              velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True, within=(0.1, 1e4)),
                              rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True, within=(0.1, 1e4))),
+        motion=MotionLimits(**{k: motion.number(k, positive=True, within=b) for k, b in MOTION_BOUNDS.items()}),
+        contact=GroundContact(friction_coeff=contact.number("friction_coeff", nonneg=True, within=FRICTION_BOUNDS)),
         source_text=text,
     )
-    for t in (inertia, rotor, drag, nav, top):
+    for t in (inertia, rotor, drag, nav, motion, contact, top):
         t.done()
     if v.jxz * v.jxz >= v.jxx * v.jzz:
         raise ConfigError(f"{label}: inertia_kg_m2: jxz^2 must be < jxx jzz (positive definite)")
     if v.hover_omega_rad_s >= v.omega_max_rad_s:
         raise ConfigError(f"{label}: rotor.omega_max_rad_s: {v.omega_max_rad_s:g} cannot hover this mass")
     return v
+
+
+def _with_builtin_defaults(top: Table, key: str) -> Table:
+    """The file's optional table ``key`` over the built-in vehicle file's: the defaults live there, once."""
+    builtin = read_toml(None, "vehicle.toml")[0][key]
+    own = top.table(key, optional=True)
+    return Table(merged(builtin, own.data), own.where, own.path)
 
 
 def _loop(t: Table, key: str) -> LoopGains:

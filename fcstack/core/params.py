@@ -25,6 +25,31 @@ DEFAULT_NAV_LIMITS = NavLimits()
 
 
 @dataclass(frozen=True, slots=True)
+class MotionLimits:
+    """Limits of the references the vehicle is asked to follow (the setpoint generator's): horizontal
+    speed, acceleration and jerk are bounds on the norm in the north-east plane; up and down are NED -z
+    and +z. The defaults are the built-in vehicle file's ``[motion]`` table."""
+
+    vel_xy_m_s: float
+    vel_z_up_m_s: float
+    vel_z_down_m_s: float
+    acc_xy_m_s2: float
+    acc_z_m_s2: float
+    jerk_m_s3: float
+    yaw_rate_rad_s: float
+    yaw_acc_rad_s2: float
+    yaw_jerk_rad_s3: float
+
+
+@dataclass(frozen=True, slots=True)
+class GroundContact:
+    """How the vehicle's landing gear meets the ground (the built-in vehicle file's ``[ground_contact]``):
+    one Coulomb coefficient for sticking and sliding."""
+
+    friction_coeff: float
+
+
+@dataclass(frozen=True, slots=True)
 class Vehicle:
     name: str
     mass_kg: float
@@ -42,6 +67,8 @@ class Vehicle:
     motor_wn_rad_s: float
     cdv: float  # N s^2/m^2
     nav_limits: NavLimits = DEFAULT_NAV_LIMITS
+    motion: MotionLimits | None = None  # the loader always sets both
+    contact: GroundContact | None = None
     source_text: str = field(default="", repr=False, compare=False)
 
     @property
