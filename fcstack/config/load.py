@@ -46,6 +46,7 @@ DELAY_BOUNDS_S = (0.0, 60.0)
 MOTION_BOUNDS = {"vel_xy_m_s": (0.01, 100.0), "vel_z_up_m_s": (0.01, 50.0), "vel_z_down_m_s": (0.01, 50.0),
                  "acc_xy_m_s2": (0.01, 100.0), "acc_z_m_s2": (0.01, 100.0), "jerk_m_s3": (0.01, 1e4),
                  "yaw_rate_rad_s": (0.01, 20.0), "yaw_acc_rad_s2": (0.01, 200.0), "yaw_jerk_rad_s3": (0.01, 1e4)}
+_MOTION_OPTIONAL = ("yaw_acc_rad_s2", "yaw_jerk_rad_s3")  # None: they scale with the horizontal limits
 FRICTION_BOUNDS = (0.0, 5.0)
 NOISE_BOUNDS = {"horizontal_m": (0.0, 1e4), "vertical_m": (0.0, 1e4), "velocity_m_s": (0.0, 1e3),
                 "roll_pitch_rad": (0.0, 10.0), "yaw_rad": (0.0, 10.0), "rate_rad_s": (0.0, 100.0),
@@ -79,7 +80,8 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
         nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True, within=(1.0, 1e7)),
                              velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True, within=(0.1, 1e4)),
                              rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True, within=(0.1, 1e4))),
-        motion=MotionLimits(**{k: motion.number(k, positive=True, within=b) for k, b in MOTION_BOUNDS.items()}),
+        motion=MotionLimits(**{k: motion.number(k, positive=True, within=b) for k, b in MOTION_BOUNDS.items()
+                               if k in motion.data or k not in _MOTION_OPTIONAL}),
         contact=GroundContact(friction_coeff=contact.number("friction_coeff", nonneg=True, within=FRICTION_BOUNDS)),
         source_text=text,
     )

@@ -28,7 +28,8 @@ DEFAULT_NAV_LIMITS = NavLimits()
 class MotionLimits:
     """Limits of the references the vehicle is asked to follow (the setpoint generator's): horizontal
     speed, acceleration and jerk are bounds on the norm in the north-east plane; up and down are NED -z
-    and +z. The defaults are the built-in vehicle file's ``[motion]`` table."""
+    and +z. The defaults are the built-in vehicle file's ``[motion]`` table. Yaw acceleration and jerk
+    left None scale with the horizontal ones: the yaw rate is reached as fast as the horizontal speed."""
 
     vel_xy_m_s: float
     vel_z_up_m_s: float
@@ -37,8 +38,18 @@ class MotionLimits:
     acc_z_m_s2: float
     jerk_m_s3: float
     yaw_rate_rad_s: float
-    yaw_acc_rad_s2: float
-    yaw_jerk_rad_s3: float
+    yaw_acc_rad_s2: float | None = None
+    yaw_jerk_rad_s3: float | None = None
+
+    @property
+    def yaw_acc(self) -> float:
+        a = self.yaw_acc_rad_s2
+        return a if a is not None else self.yaw_rate_rad_s * self.acc_xy_m_s2 / self.vel_xy_m_s
+
+    @property
+    def yaw_jerk(self) -> float:
+        j = self.yaw_jerk_rad_s3
+        return j if j is not None else self.yaw_acc * self.jerk_m_s3 / self.acc_xy_m_s2
 
 
 @dataclass(frozen=True, slots=True)

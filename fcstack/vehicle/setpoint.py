@@ -81,8 +81,8 @@ class SetpointGenerator:
         self._yaw_out = OutputParameter(1)
         yi = self._yaw_inp
         yi.max_velocity, yi.min_velocity = [limits.yaw_rate_rad_s], [-limits.yaw_rate_rad_s]
-        yi.max_acceleration, yi.min_acceleration = [limits.yaw_acc_rad_s2], [-limits.yaw_acc_rad_s2]
-        yi.max_jerk = [limits.yaw_jerk_rad_s3]
+        yi.max_acceleration, yi.min_acceleration = [limits.yaw_acc], [-limits.yaw_acc]
+        yi.max_jerk = [limits.yaw_jerk]
         yi.target_velocity, yi.target_acceleration = [0.0], [0.0]
         self._moving = self._turning = False
         self._jerk: Vec3 = _ZERO
