@@ -275,6 +275,10 @@ class BatchWorld:
 
     def __init__(self, vehicles: list[Vehicle], scenarios: list[Scenario], noise_seeds: list | None = None):
         s0 = scenarios[0]
+        if any(s.ground is not None for s in scenarios):
+            # Touchdowns are located inside a step and contact switches the dynamics per vehicle: the batch
+            # would lose its one vector operation per row. Campaigns fly the airborne paper cases.
+            raise ValueError("ground contact is modelled by the scalar world only (sitl.world.World)")
         if any((s.control_hz, s.physics_hz) != (s0.control_hz, s0.physics_hz) for s in scenarios):
             raise ValueError("every vehicle of a batch needs the same control and physics rates")
         self.b = len(vehicles)

@@ -81,7 +81,10 @@ class Plant:
 
     def step_array(self, x, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
         """``step`` on the flat layout, for the integrator's own loop."""
-        f = self.derivative
+        return self.integrate(self.derivative, x, cmd, dt, f_ext, m_ext)
+
+    def integrate(self, f, x, cmd, dt: float, f_ext, m_ext) -> list[float]:
+        """One RK4 step of ``f(x, cmd, f_ext, m_ext)``: the plant's ``derivative`` or one with contact forces."""
         k1 = f(x, cmd, f_ext, m_ext)
         h = 0.5 * dt
         k2 = f([x[i] + h * k1[i] for i in range(21)], cmd, f_ext, m_ext)

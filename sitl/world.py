@@ -1,18 +1,30 @@
 """The simulated world behind the board: plant, disturbance pulses and the navigation unit.
 
 ``advance(command)`` runs one control period of physics (fixed-step RK4 at the physics rate, the
-command held: zero-order hold); ``sample()`` is the navigation sample for the current tick.
+command held: zero-order hold); ``sample()`` is the navigation sample for the current tick. A scenario
+with a ``[ground]`` gets ground contact (``sitl.ground``); its touchdowns and lift-offs are kept in
+``contact_events`` (sim time, kind, speeds) for the board to report and for tests.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from fcstack.core.params import Scenario, Vehicle
 from fcstack.core.quat import quat_from_euler
 from fcstack.core.types import NavSample, PlantState
+from sitl.ground import ContactEvent, GroundContact
 from sitl.plant import Plant
 from sitl.sensors import NavSensor
+
+
+@dataclass(frozen=True, slots=True)
+class WorldContact:
+    """A contact event at simulated time ``t_s``."""
+
+    t_s: float
+    event: ContactEvent
 
 
 def initial_state(vehicle: Vehicle, scenario: Scenario) -> PlantState:
@@ -30,6 +42,9 @@ def initial_state(vehicle: Vehicle, scenario: Scenario) -> PlantState:
 class World:
     def __init__(self, vehicle: Vehicle, scenario: Scenario, boot_ms: int = 0, nav_rng=None):
         self.plant = Plant(vehicle)
+        self.contact = None if scenario.ground is None else GroundContact(
+            self.plant, scenario.ground.z_ned_m, vehicle.contact.friction_coeff)
+        self.contact_events: list[WorldContact] = []  # since the board last took them
         self.scenario = scenario
         self._x = initial_state(vehicle, scenario).to_array()  # the integrator's flat layout
         self.sensor = NavSensor(scenario, self.state, nav_rng)
@@ -69,12 +84,19 @@ class World:
                     tgt[i] += value[i]
         return f, m
 
+    @property
+    def on_ground(self) -> bool:
+        return self.contact is not None and self.contact.on_ground(self._x)
+
     def advance(self, omega_cmd_rad_s) -> None:
-        x, plant, dt = self._x, self.plant, self.dt_phys
+        x, contact, dt = self._x, self.contact, self.dt_phys
+        step = self.plant.step_array if contact is None else contact.step_array
         t0 = self.t_s
         for k in range(self.substeps):
             f, m = self._external(t0 + k * dt) if self.pulses else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-            x = plant.step_array(x, omega_cmd_rad_s, dt, f, m)
+            x = step(x, omega_cmd_rad_s, dt, f, m)
+            if contact is not None and contact.event is not None:
+                self.contact_events.append(WorldContact(t0 + k * dt + contact.event.dt_s, contact.event))
         self._x = x
         self.tick += 1
         self.sensor.record(self.state)

@@ -16,6 +16,7 @@ from fcstack.config.files import read_input_file
 from fcstack.config.table import Table, dump_toml, merged, read_toml
 from fcstack.core.params import (
     Gains,
+    Ground,
     GroundContact,
     LoopGains,
     MotionLimits,
@@ -27,7 +28,7 @@ from fcstack.core.params import (
     Vehicle,
 )
 
-SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
+SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle", "ground")
 GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine", "waypoints", "csv")
 CSV_MAX_BYTES = 16 << 20
@@ -279,6 +280,8 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     init = top.table("initial", optional=True)
     delays = top.table("delays_s", optional=True)
     noise_t = top.table("noise", optional=True)
+    ground_t = top.table("ground", optional=True) if "ground" in data else None
+    origin_t = top.table("origin", optional=True) if "origin" in data else None
     control_hz = rates.integer("control_hz", 250, positive=True, within=(1, 1000))
     physics_hz = rates.integer("physics_hz", 1000, positive=True, within=(1, 100_000))
     if physics_hz % control_hz:
@@ -319,7 +322,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     sc = Scenario(
         name=top.string("name", Path(label).stem),
         description=top.string("description", ""),
-        duration_s=top.number("duration_s", positive=True, within=(1e-3, 1e6)),
+        duration_s=_duration(top),
         mode=mode,
         trajectory=parse_trajectory(top.table("trajectory"), None if label.startswith("<") else Path(label).parent),
         control_hz=control_hz,
@@ -336,14 +339,31 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         pulses=tuple(pulses),
         noise=noise,
         structure=top.get("structure", None),
+        ground=None if ground_t is None else Ground(ground_t.number("z_ned_m", 0.0, within=(-1e4, 1e4))),
+        geodetic_origin=None if origin_t is None else (
+            origin_t.number("lat_deg", within=(-90.0, 90.0)), origin_t.number("lon_deg", within=(-180.0, 180.0)),
+            origin_t.number("alt_m", within=(-1000.0, 1e4))),
         source_text=text,
     )
+    if sc.ground is not None and sc.init_pos_ned_m[2] > sc.ground.z_ned_m:
+        raise init.err("pos_ned_m", f"starts below the ground (z {sc.init_pos_ned_m[2]:g} m > "
+                                    f"ground.z_ned_m {sc.ground.z_ned_m:g} m)")
+    if sc.endless and sc.ground is None:
+        raise top.err("duration_s", "inf (no end) needs a [ground]: an airborne run without one never lands")
     if sc.structure not in (None, "improved", "traditional"):
         raise top.err("structure", "must be improved or traditional")
     if mode == "attitude" and sc.trajectory.kind != "pitch-sine":
         raise top.err("trajectory", "attitude mode needs kind = \"pitch-sine\"")
     if mode == "position" and sc.trajectory.kind == "pitch-sine":
         raise top.err("trajectory", "pitch-sine is an attitude trajectory: set mode = \"attitude\"")
-    for t in (rates, init, delays, noise_t, top):
-        t.done()
+    for t in (rates, init, delays, noise_t, ground_t, origin_t, top):
+        if t is not None:
+            t.done()
     return sc
+
+
+def _duration(top: Table) -> float:
+    """``duration_s``: seconds, or ``inf`` for a run that goes on until it is interrupted."""
+    if top.get("duration_s", None) == math.inf:
+        return math.inf
+    return top.number("duration_s", positive=True, within=(1e-3, 1e6))

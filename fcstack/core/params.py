@@ -162,6 +162,13 @@ class Trajectory:
 
 
 @dataclass(frozen=True, slots=True)
+class Ground:
+    """A flat ground under the vehicle: the SITL's plant gets contact with it."""
+
+    z_ned_m: float = 0.0  # NED z of the ground (0: at the origin; -h: h metres above it)
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     name: str
     description: str
@@ -182,7 +189,14 @@ class Scenario:
     pulses: tuple[Pulse, ...]
     noise: Noise
     structure: str | None
+    ground: Ground | None = None  # None: airborne, no ground (the paper's cases)
+    geodetic_origin: tuple[float, float, float] | None = None  # (lat_deg, lon_deg, alt_m AMSL) of NED 0
     source_text: str = field(default="", repr=False, compare=False)
+
+    @property
+    def endless(self) -> bool:
+        """No end time: the run goes on until it is interrupted."""
+        return math.isinf(self.duration_s)
 
     @property
     def control_period_s(self) -> float:
