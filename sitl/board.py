@@ -10,6 +10,12 @@ is sent again after 100 ms without one; 2 s without progress ends the run as a f
 
 The heartbeat's ``custom_mode`` bit 0 says "lockstep", so the companion can pick the matching
 watchdog rule without being told.
+
+On a scenario with a ground the board is re-armable: a disarm (the companion's, or a watchdog's) stops the
+rotors and leaves the physics running (the vehicle falls, lands and rests), and an arm flies again from
+there, any number of times. While disarmed the physics advances one period per wall period, in lockstep
+too (no motor commands come to pace it); touchdowns and lift-offs are events. Airborne scenarios keep
+the single flight: the disarm ends the run.
 """
 
 from __future__ import annotations
@@ -53,14 +59,16 @@ COMPANION_QUIET_S = 3.0 * HEARTBEAT_PERIOD_S
 
 
 class BoardState(enum.Enum):
-    DISARMED = "disarmed"  # streaming the frozen initial state, motor commands ignored
+    DISARMED = "disarmed"  # before the first arm: streaming the frozen initial state, motor commands ignored
     ARMED = "armed"  # physics running, motor commands applied
+    IDLE = "idle"  # disarmed after a flight (re-armable board): physics running in real time, rotors 0
     FINISHED = "finished"  # the run is over (disarmed, duration reached, watchdog, failure)
 
 
 class BoardEvent(enum.Enum):
     ARM = "arm"  # an accepted arm command
-    FINISH = "finish"  # disarm, duration reached, watchdog, failure
+    DISARM = "disarm"  # a disarm or a watchdog on a re-armable board
+    FINISH = "finish"  # disarm (single flight), duration reached, watchdog, failure
 
 
 # The board's one table of transitions; anything not listed is a bug.
@@ -68,6 +76,9 @@ TRANSITIONS: dict[tuple[BoardState, BoardEvent], BoardState] = {
     (BoardState.DISARMED, BoardEvent.ARM): BoardState.ARMED,
     (BoardState.DISARMED, BoardEvent.FINISH): BoardState.FINISHED,
     (BoardState.ARMED, BoardEvent.FINISH): BoardState.FINISHED,
+    (BoardState.ARMED, BoardEvent.DISARM): BoardState.IDLE,
+    (BoardState.IDLE, BoardEvent.ARM): BoardState.ARMED,
+    (BoardState.IDLE, BoardEvent.FINISH): BoardState.FINISHED,
 }
 
 
@@ -83,6 +94,10 @@ class BoardStats:
     commands_misaddressed: int = 0  # COMMAND_LONG for another system or component (ignored)
     commands_bad_param: int = 0  # COMMAND_LONG with a non-finite or out-of-range parameter (denied)
     companions: int = 0  # companions that completed the handshake
+    arms: int = 0  # accepted arms that armed the board
+    disarms: int = 0  # disarms of a re-armable board (the companion's or a watchdog's); the run goes on
+    touchdowns: int = 0
+    liftoffs: int = 0
     events: deque = field(default_factory=lambda: deque(maxlen=EVENTS_KEPT))
     events_dropped: int = 0  # oldest events let go once EVENTS_KEPT were kept
 
@@ -101,6 +116,7 @@ class BoardCore:
         self.vehicle, self.scenario, self.lockstep = vehicle, scenario, lockstep
         self.codec = codec or MavlinkCodec(*BOARD, peer=COMPANION)
         self.world = World(vehicle, scenario)
+        self.rearmable = scenario.ground is not None  # a disarm leaves the vehicle on the ground, not falling forever
         # The frozen pre-arm state, read from a copy: reading the sensor steps its noise, and the number
         # of pre-arm samples depends on wall time, which would make seeded lockstep runs differ.
         self.prearm_sample = NavSample(0, *copy.deepcopy(self.world.sensor).measure())
@@ -231,8 +247,17 @@ class BoardCore:
             return
         arm = msg.param1 == ARM_PARAM1
         self._send(self.codec.command_ack(msg.command, mavlink.MAV_RESULT_ACCEPTED, *COMPANION))
-        if arm and self.state is BoardState.DISARMED:
+        if arm and self.state is BoardState.IDLE:
             self._go(BoardEvent.ARM)
+            self.stats.arms += 1
+            self._send(self._heartbeat())
+            self._event(now_s, "arm", f"armed again at t = {self.world.t_s:.3f} s")
+            self.last_cmd_s = self.last_progress_s = now_s
+            if self.lockstep:  # one period more (rotors at 0 until the first command): a new sample to answer
+                self._step_lockstep(now_s)
+        elif arm and self.state is BoardState.DISARMED:
+            self._go(BoardEvent.ARM)
+            self.stats.arms += 1
             # Sim time 0 gets the next stamp after every pre-arm sample already sent.
             self.world.boot_ms = max(self._stamp_now(now_s), self.pending_ms + self.period_ms)
             self._send(self._heartbeat())
@@ -242,7 +267,21 @@ class BoardCore:
             self._record_truth(now_s)
             self._send_sample(now_s)
         elif not arm and self.armed:
-            self.finish(now_s, False, f"disarmed by the companion at t = {self.world.t_s:.3f} s")
+            text = f"disarmed by the companion at t = {self.world.t_s:.3f} s"
+            if self.rearmable:
+                self._disarm(now_s, "disarm", text)
+            else:
+                self.finish(now_s, False, text)
+
+    def _disarm(self, now_s: float, kind: str, text: str) -> None:
+        """Rotors to 0, physics on (in real time from now): the vehicle comes down and rests."""
+        self._go(BoardEvent.DISARM)
+        self.stats.disarms += 1
+        self.cmd = (0.0, 0.0, 0.0, 0.0)
+        self._send(self._heartbeat())
+        self._event(now_s, kind, text)
+        if self.lockstep:
+            self.next_tick_s = now_s + self.period_s
 
     def _on_command(self, msg, now_s: float) -> None:
         if not self.armed:
@@ -275,8 +314,21 @@ class BoardCore:
         self.tap.applied(now_s, cmd.time_boot_ms, cmd.omega_rad_s)
 
     def _advance(self, now_s: float) -> None:
-        self.world.advance(self.cmd)
+        w = self.world
+        w.advance(self.cmd)
         self._record_truth(now_s)
+        if w.contact_events:
+            for c in w.contact_events:
+                e = c.event
+                if e.kind == "touchdown":
+                    self.stats.touchdowns += 1
+                    text = (f"touchdown at t = {c.t_s:.3f} s: {e.speed_down_m_s:.2f} m/s down, "
+                            f"{e.speed_horizontal_m_s:.2f} m/s across")
+                else:
+                    self.stats.liftoffs += 1
+                    text = f"lift-off at t = {c.t_s:.3f} s"
+                self._event(now_s, e.kind, text)
+            w.contact_events.clear()
 
     def _step_lockstep(self, now_s: float) -> None:
         self._advance(now_s)
@@ -297,18 +349,23 @@ class BoardCore:
         if now_s >= self.next_hb_s:
             self._send(self._heartbeat())
             self.next_hb_s += HEARTBEAT_PERIOD_S * max(1, math.floor((now_s - self.next_hb_s) / HEARTBEAT_PERIOD_S) + 1)
-        if not self.armed:
-            if self.companion_seen and now_s - self.last_heard_s >= COMPANION_QUIET_S:
-                self.companion_seen = False
-                self._event(now_s, "info", f"companion quiet for {COMPANION_QUIET_S:g} s while disarmed: "
-                                           "accepting a new one")
+        if not self.armed and self.companion_seen and now_s - self.last_heard_s >= COMPANION_QUIET_S:
+            self.companion_seen = False
+            self._event(now_s, "info", f"companion quiet for {COMPANION_QUIET_S:g} s while disarmed: "
+                                       "accepting a new one")
+        if self.state is BoardState.DISARMED:
             if now_s >= self.next_tick_s:  # frozen initial state, stamped by the wall clock
                 self._send(self._sample_bytes(self._stamp_now(now_s), self.prearm_sample))
                 self.pending_ms = self._stamp_now(now_s)
                 self.next_tick_s += self.period_s * max(1, math.floor((now_s - self.next_tick_s) / self.period_s) + 1)
             return min(self.next_hb_s, self.next_tick_s)
-        if self.lockstep:
+        if self.armed and self.lockstep:
             if now_s - self.last_progress_s >= LOCKSTEP_NO_PROGRESS_S:
+                if self.rearmable:
+                    self._send(self.codec.statustext("lockstep: no valid answer for 2 s: motors stopped, disarmed",
+                                                     mavlink.MAV_SEVERITY_CRITICAL))
+                    self._disarm(now_s, "watchdog", "lockstep: no valid answer for 2 s: motors 0, disarmed")
+                    return now_s
                 self.finish(now_s, True, "lockstep: no valid answer for 2 s: run ended")
                 return now_s
             if now_s - self.sent_pending_s >= LOCKSTEP_RESEND_S:
@@ -320,11 +377,15 @@ class BoardCore:
                 self.stats.resends += 1
             return min(self.next_hb_s, self.sent_pending_s + LOCKSTEP_RESEND_S,
                        self.last_progress_s + LOCKSTEP_NO_PROGRESS_S)
-        if now_s - self.last_cmd_s >= COMMAND_WATCHDOG_S:
+        if self.armed and now_s - self.last_cmd_s >= COMMAND_WATCHDOG_S:
             self.cmd = (0.0, 0.0, 0.0, 0.0)
             self._send(self.codec.statustext(f"command watchdog: no motor command for {COMMAND_WATCHDOG_MS} ms, motors stopped",
                                              mavlink.MAV_SEVERITY_CRITICAL))
-            self._event(now_s, "watchdog", f"command watchdog after {now_s - self.last_cmd_s:.3f} s: motors 0, disarmed")
+            text = f"command watchdog after {now_s - self.last_cmd_s:.3f} s: motors 0, disarmed"
+            if self.rearmable:
+                self._disarm(now_s, "watchdog", text)
+                return now_s
+            self._event(now_s, "watchdog", text)
             self.finish(now_s, True, "command watchdog: motors stopped and disarmed")
             return now_s
         if now_s >= self.next_tick_s:
@@ -340,6 +401,8 @@ class BoardCore:
                 self.finish(now_s, False, f"duration {self.duration_s:g} s reached")
                 return now_s
             self._send_sample(now_s)
+        if not self.armed:  # idle: the real-time ticks alone (lockstep too: no answers come to pace it)
+            return min(self.next_hb_s, self.next_tick_s)
         return min(self.next_hb_s, self.next_tick_s, self.last_cmd_s + COMMAND_WATCHDOG_S)
 
     # --- results ------------------------------------------------------------------------------------
@@ -363,6 +426,11 @@ class BoardCore:
             "commands_misaddressed": s.commands_misaddressed,
             "commands_bad_param": s.commands_bad_param,
             "companions": s.companions,
+            "arms": s.arms,
+            "disarms": s.disarms,
+            "touchdowns": s.touchdowns,
+            "liftoffs": s.liftoffs,
+            "on_ground": self.world.on_ground,
             "events": list(s.events),
             "events_dropped": s.events_dropped,
         }

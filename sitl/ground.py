@@ -60,7 +60,7 @@ class GroundContact:
         self.event = None
         if self.on_ground(x):
             y = self._ground_step(list(x), cmd, dt, f_ext, m_ext)
-            if y[2] < self.z:
+            if not self.on_ground(y):  # moving up: the next step is in the air
                 self.event = ContactEvent("liftoff", dt, 0.0, math.hypot(y[3], y[4]))
             return y
         y = self.plant.step_array(x, cmd, dt, f_ext, m_ext)
