@@ -45,11 +45,12 @@ def _level(x: list[float]) -> None:
 
 
 class GroundContact:
-    """The plant on a flat ground. ``event`` is the contact event of the last ``step_array`` (or None)."""
+    """The plant on a flat ground. ``events``: the contact events of the last ``step_array`` (a touchdown
+    and the lift-off right after it can share a step)."""
 
     def __init__(self, plant: Plant, z_ned_m: float, friction_coeff: float):
         self.plant, self.z, self.mu = plant, z_ned_m, friction_coeff
-        self.event: ContactEvent | None = None
+        self.events: list[ContactEvent] = []
         self._slide: tuple[float, float] | None = None  # the unit sliding direction during a ground step
 
     def on_ground(self, x) -> bool:
@@ -57,12 +58,10 @@ class GroundContact:
         return x[2] >= self.z and x[5] >= 0.0
 
     def step_array(self, x, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
-        self.event = None
+        if self.events:
+            self.events = []
         if self.on_ground(x):
-            y = self._ground_step(list(x), cmd, dt, f_ext, m_ext)
-            if not self.on_ground(y):  # moving up: the next step is in the air
-                self.event = ContactEvent("liftoff", dt, 0.0, math.hypot(y[3], y[4]))
-            return y
+            return self._ground_step(list(x), cmd, dt, f_ext, m_ext, dt)
         y = self.plant.step_array(x, cmd, dt, f_ext, m_ext)
         if y[2] <= self.z:
             return y
@@ -91,8 +90,9 @@ class GroundContact:
                 d[3], d[4] = ax - fr * ax / ah, ay - fr * ay / ah
         return d
 
-    def _ground_step(self, x, cmd, dt, f_ext, m_ext) -> list[float]:
-        """RK4 with the contact forces; the sliding direction is the one at the start of the step."""
+    def _ground_step(self, x, cmd, dt, f_ext, m_ext, end_s: float) -> list[float]:
+        """RK4 with the contact forces; the sliding direction is the one at the start of the step. A
+        lift-off is an event at ``end_s`` into the physics step."""
         if x[5] > 0.0:  # arriving downward (a state put on the ground moving down): the impact first
             self._impact(x)
         elif self.plant.derivative(x, cmd, f_ext, m_ext)[5] > 0.0:
@@ -103,6 +103,8 @@ class GroundContact:
         y = self.plant.integrate(self._ground_derivative, x, cmd, dt, f_ext, m_ext)
         if slide is not None and y[3] * slide[0] + y[4] * slide[1] <= 0.0:
             y[3] = y[4] = 0.0  # friction stopped it inside the step: it stops, it does not come back
+        if not self.on_ground(y):  # moving up: the next step is in the air
+            self.events.append(ContactEvent("liftoff", end_s, 0.0, math.hypot(y[3], y[4])))
         return y
 
     def _impact(self, s: list[float]) -> tuple[float, float]:
@@ -149,7 +151,7 @@ class GroundContact:
         s = s_lo
         s[2] = g  # at most ROOT_TOL_M down: potential energy only drops
         vn, vh = self._impact(s)
-        self.event = ContactEvent("touchdown", lo, vn, vh)
+        self.events.append(ContactEvent("touchdown", lo, vn, vh))
         if dt - lo > 0.0:
-            s = self._ground_step(s, cmd, dt - lo, f_ext, m_ext)
+            s = self._ground_step(s, cmd, dt - lo, f_ext, m_ext, dt)
         return s

@@ -95,8 +95,8 @@ class World:
         for k in range(self.substeps):
             f, m = self._external(t0 + k * dt) if self.pulses else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
             x = step(x, omega_cmd_rad_s, dt, f, m)
-            if contact is not None and contact.event is not None:
-                self.contact_events.append(WorldContact(t0 + k * dt + contact.event.dt_s, contact.event))
+            if contact is not None and contact.events:
+                self.contact_events.extend(WorldContact(t0 + k * dt + e.dt_s, e) for e in contact.events)
         self._x = x
         self.tick += 1
         self.sensor.record(self.state)

@@ -51,8 +51,11 @@ def open_flight_log(path: str | None, no_log: bool, kind: str, config: dict, att
 
 
 def truth_grader(scenario: Scenario) -> TruthGrader | None:
-    """Grades the true state against the scenario's reference (position scenarios only)."""
-    return TruthGrader(make_reference(scenario.trajectory)) if scenario.mode == "position" else None
+    """Grades the true state against the scenario's reference (position scenarios only; not on a ground,
+    where an operator, not the scenario, says where to fly)."""
+    if scenario.mode != "position" or scenario.ground is not None:
+        return None
+    return TruthGrader(make_reference(scenario.trajectory))
 
 
 def check_foxglove(address: str | None) -> None:

@@ -33,6 +33,10 @@ from fcstack.transport import LinkClosed, UdpTransport
 from sitl.board import BoardCore
 
 REAL_TIME_WAKE_EARLY_S = 0.0005
+# Without --scenario: in real time the vehicle waits on the ground for an operator; in lockstep (scripted,
+# repeatable flights: the demo, tests, benchmarks) it starts airborne at hover trim as it always has.
+DEFAULT_SCENARIO_REAL_TIME = "ground"
+DEFAULT_SCENARIO_LOCKSTEP = "hover"
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,7 +47,7 @@ class SitlOptions:
     signing_key: str | None = None
     ready_file: str | None = None  # the bound address is written here once listening
     vehicle: str | None = None
-    scenario: str | None = None
+    scenario: str | None = None  # None: see default_scenario
     log: str | None = None
     no_log: bool = False
     realtime_priority: int | None = None  # SCHED_FIFO priority, memory locked (None: normal scheduling)
@@ -52,11 +56,18 @@ class SitlOptions:
     quiet: bool = False  # no status line
 
 
+def default_scenario(opts: SitlOptions) -> str:
+    """The scenario to serve: the one asked for, else ground in real time and hover in lockstep."""
+    if opts.scenario is not None:
+        return opts.scenario
+    return DEFAULT_SCENARIO_LOCKSTEP if opts.lockstep else DEFAULT_SCENARIO_REAL_TIME
+
+
 def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
     """Serve the plant until the run ends; its summary. ``status``: where the status line goes, a few
     times a second (unless ``opts.quiet``)."""
     check_foxglove(opts.foxglove)
-    vehicle, scenario = load_vehicle(opts.vehicle), load_scenario(opts.scenario)
+    vehicle, scenario = load_vehicle(opts.vehicle), load_scenario(default_scenario(opts))
     if opts.duration_s is not None and not opts.duration_s > 0:
         raise InputError("--duration must be > 0")
     signing = signing_from_file(opts.signing_key)

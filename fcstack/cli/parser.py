@@ -26,13 +26,14 @@ OUT/summary.txt and summary.json, OUT/plots/. `rerun` flies draw INDEX of the ca
 the scalar simulation and writes an MCAP flight log that `fcstack replay` reproduces exactly."""
 
 
-def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
+def _add_config(p: argparse.ArgumentParser, scenario: bool = True, scenario_default: str | None = None) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
     p.add_argument("--gains", metavar="FILE|NAME",
                    help="gains TOML, or a built-in set: paper (Tables 1 and 2, the default) or tracking")
     if scenario:
         p.add_argument("--scenario", metavar="NAME|FILE",
-                       help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file")
+                       help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file"
+                       + (f" (default: {scenario_default})" if scenario_default else ""))
 
 
 def _add_log(p: argparse.ArgumentParser) -> None:
@@ -78,7 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sitl", help="run the bundled plant as a MAVLink board/SITL",
                        description="The bundled quadrotor plant, playing the flight-controller board and the "
                        "navigation unit over MAVLink (docs/PROTOCOL.md). It streams navigation samples, applies motor "
-                       "commands, runs its watchdog and prints a summary at the end.")
+                       "commands, runs its watchdog and prints a summary at the end. Without --scenario: in real time "
+                       "'ground' (at rest on the ground, disarmed, rotors stopped, until interrupted, re-armable: for "
+                       "a companion flown by an operator), in lockstep 'hover' (airborne at hover trim, the run "
+                       "ends at the disarm: for scripted flights). On a scenario with a ground the board can be "
+                       "armed again after a disarm, and keeps the physics running in real time while disarmed.")
     p.add_argument("--listen", default=f"udpin:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
                    help="connection to serve (default: %(default)s; port 0 picks a free one)")
     p.add_argument("--lockstep", action="store_true",
@@ -88,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
-    _add_config(p)
+    _add_config(p, scenario_default="ground in real time, hover in lockstep")
     _add_realtime(p)
     _add_log(p)
     _add_view(p)

@@ -45,8 +45,7 @@ def run(contact: GroundContact, x, cmd, seconds: float, f_ext=(0.0, 0.0, 0.0)):
     for k in range(round(seconds / DT)):
         x = contact.step_array(x, cmd, DT, f_ext)
         xs.append(x)
-        if contact.event is not None:
-            events.append((k, contact.event))
+        events += [(k, e) for e in contact.events]
     return xs, events
 
 
@@ -200,3 +199,14 @@ def test_the_batch_world_refuses_ground_contact_rather_than_differ_from_the_scal
     with pytest.raises(ValueError, match="scalar world only"):
         BatchWorld([VEHICLE], [GROUND])
     assert initial_state(VEHICLE, GROUND).rotor_rad_s == OFF
+
+
+def test_a_touchdown_under_full_thrust_and_the_lift_off_right_after_it_are_both_reported():
+    c = ground()
+    spin = (1.2 * HOVER,) * 4
+    xs, events = run(c, state(pos=(0.0, 0.0, -0.0004), vel=(0.0, 0.0, 0.5), rotors=spin), spin, 0.05)
+    assert [(k, ev.kind) for k, ev in events] == [(0, "touchdown"), (0, "liftoff")]
+    a = G * (1.0 - 1.2 ** 2)  # thrust 1.44 times the weight: decelerating at 0.44 g
+    t = (-0.5 + math.sqrt(0.25 + 2.0 * a * 0.0004)) / a  # 0.4 mm from 0.5 m/s down
+    assert events[0][1].dt_s == pytest.approx(t, rel=1e-3)
+    assert xs[-1][2] < 0.0 and xs[-1][5] < 0.0  # away again
