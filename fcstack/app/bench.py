@@ -1,8 +1,9 @@
 """``fcstack bench``: where the time goes, measured in one run so the figures compare as ratios.
 
-Controller step, MAVLink encode/decode per navigation sample and per command, sample-in to
-command-out latency over UDP loopback against a real SITL process, the lockstep real-time factor,
-real-time period jitter, and the cost of logging (the same flight with and without a log).
+Controller step, the setpoint generator's step and retarget, MAVLink encode/decode per navigation sample
+and per command, sample-in to command-out latency over UDP loopback against a real SITL process, the
+lockstep real-time factor, real-time period jitter, and the cost of logging (the same flight with and
+without a log).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from fcstack.campaign.bench import bench_campaign
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.stats import percentile
-from fcstack.core.types import NavSample
+from fcstack.core.types import NavSample, Reference
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
@@ -32,6 +33,7 @@ from fcstack.runtime.record import Recorder
 from fcstack.sim.run import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
 from fcstack.transport import open_link
+from fcstack.vehicle.setpoint import SetpointGenerator
 from sitl.world import World
 
 
@@ -60,6 +62,36 @@ def bench_controller(n: int) -> dict:
         ctrl.telemetry()
         tel.append(clock() - t0)
     return {"controller_step": _stats_us(times), "controller_telemetry": _stats_us(tel)}
+
+
+def bench_setpoint(n: int) -> dict:
+    """The setpoint generator at the control rate: a step while a profile runs, a step at rest, and a
+    retarget (a new profile from the state under way: ``go_to`` plus the step that follows)."""
+    limits, dt = load_vehicle().motion, 1.0 / load_scenario("case-b").control_hz
+    gen = SetpointGenerator(limits, dt, Reference())
+    clock = time.perf_counter_ns
+    moving, resting, retarget = [], [], []
+    gen.go_to((1e4, 5e3, -100.0), 2.0)  # far enough to run the whole measurement
+    for _ in range(n):
+        t0 = clock()
+        gen.step()
+        moving.append(clock() - t0)
+    gen.reset(Reference())
+    while not gen.at_target:
+        gen.step()
+    for _ in range(n):
+        t0 = clock()
+        gen.step()
+        resting.append(clock() - t0)
+    targets = [(10.0, 0.0, -5.0), (0.0, 10.0, -2.0), (-5.0, -5.0, -8.0)]
+    for k in range(min(n, 2000)):
+        for _ in range(25):  # a tenth of a second under way between retargets
+            gen.step()
+        t0 = clock()
+        gen.go_to(targets[k % 3], (k % 7) - 3.0)
+        gen.step()
+        retarget.append(clock() - t0)
+    return {"step_moving": _stats_us(moving), "step_at_rest": _stats_us(resting), "retarget": _stats_us(retarget)}
 
 
 def bench_codec(n: int) -> dict:
@@ -261,6 +293,9 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     and report both processes' memory after the first minute and at the end."""
     out = {"machine": machine()}
     out.update(bench_controller(2000 if quick else 10000))
+    out["setpoint"] = bench_setpoint(2000 if quick else 10000)
+    out["setpoint"]["step_moving_to_controller_step_median"] = round(
+        out["setpoint"]["step_moving"]["median_us"] / out["controller_step"]["median_us"], 3)
     out.update(bench_codec(2000 if quick else 20000))
     out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
@@ -273,6 +308,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     out["campaign"] = bench_campaign(quick)
     out["targets"] = {
         "controller_step_median_us<=100": out["controller_step"]["median_us"] <= 100,
+        "setpoint_step_median<=25%_of_controller_step": out["setpoint"]["step_moving_to_controller_step_median"] <= 0.25,
         "udp_latency_p99_us<=1000": out["lockstep"]["latency_us"]["p99"] <= 1000,
         "lockstep_real_time_factor>=20": out["lockstep"]["real_time_factor"] >= 20,
         "real_time_jitter_p99_us<=500": (out["real_time"]["period_jitter_us"] or {}).get("p99", 1e9) <= 500,

@@ -97,7 +97,7 @@ def test_bench_quick_reports_every_figure():
     r = fcstack("bench", "--quick", "--json", timeout=300)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    for key in ("controller_step", "encode_nav_sample", "decode_nav_sample", "encode_command", "decode_command",
+    for key in ("controller_step", "setpoint", "encode_nav_sample", "decode_nav_sample", "encode_command", "decode_command",
                 "lockstep", "lockstep_logged", "logging_overhead", "real_time", "machine", "targets"):
         assert key in d, key
     assert d["lockstep"]["ok"] and d["real_time"]["ok"]
