@@ -45,7 +45,8 @@ _H = math.sqrt(0.5)
 NED_IN_WORLD = fm.Quaternion(x=_H, y=_H, z=0.0, w=0.0)
 
 _LEVEL = {"arm": fm.LogLevel.Info, "disarm": fm.LogLevel.Info, "info": fm.LogLevel.Info,
-          "watchdog": fm.LogLevel.Warning, "rejected": fm.LogLevel.Warning, "error": fm.LogLevel.Error}
+          "watchdog": fm.LogLevel.Warning, "rejected": fm.LogLevel.Warning, "error": fm.LogLevel.Error,
+          "touchdown": fm.LogLevel.Info, "liftoff": fm.LogLevel.Info}
 _COLORS = {"flown": fm.Color(r=0.1, g=0.6, b=1.0, a=1.0), "reference": fm.Color(r=1.0, g=0.55, b=0.0, a=0.9),
            "vehicle": fm.Color(r=0.9, g=0.9, b=0.9, a=1.0), "nose": fm.Color(r=1.0, g=0.2, b=0.2, a=1.0)}
 

@@ -11,7 +11,7 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | ``/motor_rpm`` | protobuf ``fcstack.MotorRpm`` | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |
 | ``/truth`` | protobuf ``fcstack.Truth`` | the true plant state (float32), SITL logs |
 | ``/link`` | json | link counters (received, sent, dropped, rejected, ...): an object of numbers |
-| ``/events`` | json | kind (arm, disarm, watchdog, rejected, info, error), text, fields |
+| ``/events`` | json | kind (arm, disarm, watchdog, rejected, info, error, touchdown, liftoff), text, fields |
 | ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes received, one datagram or serial read chunk per message |
 | ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes sent, one datagram or serial write per message |
 | ``/foxglove/*`` | protobuf ``foxglove.*`` | FrameTransform, PoseInFrame, SceneUpdate, Log (see ``fcstack.logs.scene``) |
@@ -50,7 +50,7 @@ TIME_BASE_LOCKSTEP = "lockstep: log time = UTC at the first sample + navigation 
 TIME_BASE_REAL_TIME = "real time: UTC at the start + monotonic clock"
 OLD_TIME_BASES = ("lockstep: log time = navigation sample time", "real time: monotonic clock")  # format 1
 
-EVENT_KINDS = ("arm", "disarm", "watchdog", "rejected", "info", "error")
+EVENT_KINDS = ("arm", "disarm", "watchdog", "rejected", "info", "error", "touchdown", "liftoff")
 
 RAW_ENCODING = "mavlink2"
 RAW_TOPICS = {"rx": "/mavlink/rx", "tx": "/mavlink/tx"}
