@@ -44,6 +44,10 @@ class Differentiator:
     def reset(self) -> None:
         self._started = False
 
+    def retune(self, wn_rad_s: float, zeta: float, dt_s: float) -> None:
+        """New bandwidth and damping from the next step on; the state (filtered input, derivative) is kept."""
+        self._c = _foh_coefficients(wn_rad_s, zeta, dt_s)
+
     def start(self, u, u_dot=None) -> None:
         """Start at rest on u (or with the known derivative u_dot), so that t = 0 gives no kick."""
         for i in range(self.n):

@@ -69,6 +69,31 @@ class TlcController:
         self.last_rad_s: tuple[float, float, float, float] = (hover, hover, hover, hover)
         self.steps = 0
 
+    def set_gains(self, gains: Gains) -> None:
+        """Use ``gains`` from the next step on (call it between two steps, never inside one).
+
+        Every state carries over: the integrators hold the integral of each loop's error and the
+        pseudo-differentiators a filtered copy of their input and its derivative, both meaningful under
+        any gain, so a change acts like a gain scheduled at that instant (the integral term's output
+        changes in proportion to the integral gain). The structure is the controller's, not the gains'.
+        """
+        g, z, dt = gains, gains.diff_zeta, self.dt
+        m = self.vehicle.mass_kg
+        po, pi, ao, eo, ai = self.pos_outer, self.pos_inner, self.att_outer, self.euler_outer, self.att_inner
+        po.k_p, po.k_i = g.position_outer.alpha2, g.position_outer.alpha1
+        a1, a2 = g.position_inner.alpha1, g.position_inner.alpha2
+        pi.k_p = (m * a2[0], m * a2[1], m * a2[2])
+        pi.k_i = (m * a1[0], m * a1[1], m * a1[2])
+        ao.a1, ao.a2, ao.body_axes = g.attitude_outer.alpha1, g.attitude_outer.alpha2, g.attitude_gains_body_axes
+        eo.a1, eo.a2 = g.attitude_outer.alpha1, g.attitude_outer.alpha2
+        ai.a1, ai.a2 = g.attitude_inner.alpha1, g.attitude_inner.alpha2
+        for diff, wn in ((po.diff, g.diff_position_wn), (pi.diff, g.diff_velocity_wn), (ao.diff, g.diff_quaternion_wn),
+                         (eo.diff, g.diff_quaternion_wn), (ai.diff, g.diff_rate_wn),
+                         (self.rate_ff.diff, g.diff_quaternion_wn)):
+            diff.retune(wn, z, dt)
+        self.alloc_com.min_speed = self.alloc_nom.min_speed = g.heading_min_speed_m_s
+        self.gains = gains
+
     def step(self, nav: NavSample, ref: Reference, t_s: float) -> tuple[float, float, float, float]:
         """Motor speed command Omega_1..4 (rad/s) answering one navigation sample."""
         integrate = not self.motors.saturated
