@@ -1,7 +1,8 @@
 """Replay a flight log through the controller: the same code, the logged inputs, the logged commands.
 
 With the logged configuration (vehicle and gains attached to the log, the controller settings in
-its ``run`` metadata) the same version of the code reproduces every logged command exactly. With other
+its ``run`` metadata) the same version of the code reproduces every logged command exactly, gain
+changes made in flight included (``/gains``: each applied before the step it took effect at). With other
 gains or another structure it reports how the commands would have differed (what-if), and can write
 the replayed flight to a new MCAP.
 """
@@ -74,9 +75,27 @@ def controller_from_log(log, gains_path=None, structure=None) -> TlcController:
                          run.get("attitude_law", "quaternion"), structure or run.get("structure"))
 
 
+def gain_changes(log) -> list[tuple[int, dict]]:
+    """The log's gain changes, (first stamp they apply to, record), in stamp order."""
+    out = []
+    for r in log.topic("/gains"):
+        d = r.data
+        if not isinstance(d, dict) or not isinstance(d.get("time_boot_ms"), int) or \
+                not isinstance(d.get("gains_toml"), str):
+            raise _damaged(log.path, "/gains", r.log_time_ns, KeyError("time_boot_ms or gains_toml"))
+        out.append((d["time_boot_ms"], d))
+    out.sort(key=lambda x: x[0])
+    return out
+
+
 def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
-    log = read_log(path, topics=("/nav", "/reference", "/motor_cmd"))
+    log = read_log(path, topics=("/nav", "/reference", "/motor_cmd", "/gains"))
     ctrl = controller_from_log(log, gains_path, structure)
+    # With other gains (what-if) the flight's own changes would undo them: only the resets are kept.
+    changes = gain_changes(log)
+    loaded = [(stamp, None if gains_path else load_gains(text=d["gains_toml"], label=f"{path}:/gains"),
+               bool(d.get("reset"))) for stamp, d in changes]
+    next_change = 0
     navs = log.topic("/nav")
     refs = _by_stamp(log, "/reference")
     cmds = {stamp: d["omega_rad_s"] for stamp, d in _by_stamp(log, "/motor_cmd").items()}
@@ -108,6 +127,13 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
             except (KeyError, TypeError, ValueError) as exc:
                 raise _damaged(path, "/nav or /reference", rec_nav.log_time_ns, exc) from None
             t = float(refd.get("t_s", 0.0))
+            while next_change < len(loaded) and loaded[next_change][0] <= stamp:
+                _, gains, reset = loaded[next_change]
+                if reset:
+                    ctrl.reset()
+                if gains is not None:
+                    ctrl.set_gains(gains)
+                next_change += 1
             cmd = ctrl.step(nav, ref, t)
             n += 1
             if writer is not None:
@@ -135,6 +161,7 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
         "structure": ctrl.structure,
         "gains": str(gains_path) if gains_path else "as logged",
         "missing_reference": missing_ref,
+        "gain_changes": len(changes),
         "saturated_steps": ctrl.motors.saturated_count,
         "desaturation_cuts": ctrl.motors.cut_steps(),
     }

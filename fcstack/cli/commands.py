@@ -12,7 +12,7 @@ from fcstack.app.demo import DemoOptions, run_demo
 from fcstack.app.firmware import FirmwareOptions, run_firmware_build
 from fcstack.app.fly import FlyOptions, run_fly
 from fcstack.app.gains import gains_check, report_dict
-from fcstack.app.logs import export, info, plot_log, replay_log
+from fcstack.app.logs import export, final_gains, info, plot_log, replay_log
 from fcstack.app.sitl import SitlOptions, run_sitl
 from fcstack.cli.campaign import cmd_campaign
 from fcstack.cli.console import Console
@@ -115,6 +115,10 @@ def cmd_firmware(args) -> int:
 
 
 def cmd_log(args) -> int:
+    if args.log_command == "gains":
+        result = final_gains(args.file, args.out)
+        print(f"{result['out']}: gains {result['name']!r} with {result['changes']} change(s) made in flight")
+        return 0
     if args.log_command == "export":
         result = export(args.file, args.tlog, args.csv)
         if "tlog" in result:

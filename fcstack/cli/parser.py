@@ -200,6 +200,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("file", help="MCAP flight log")
     q.add_argument("--tlog", metavar="OUT", help="telemetry log to write (never overwritten)")
     q.add_argument("--csv", metavar="DIR", help="folder for the CSV files")
+    q = lsub.add_parser("gains", help="write the gains in force at the end of a flight as a gains TOML",
+                        description="Write the gains in force at the end of a flight (the logged set with every "
+                        "change made in flight) as a gains TOML file that fly --gains, demo --gains and "
+                        "replay --gains accept.")
+    q.add_argument("file", help="MCAP flight log")
+    q.add_argument("-o", "--out", metavar="FILE", required=True, help="gains TOML to write (never overwritten)")
 
     p = sub.add_parser("replay", help="replay a flight log through the controller and compare",
                        description="Feed the logged navigation samples and references through the controller "

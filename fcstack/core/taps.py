@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
+from fcstack.core.params import Gains
 from fcstack.core.types import NavSample, PlantState, Reference, Vec4
 
 
@@ -32,6 +33,10 @@ class FlightTap(Protocol):
     def event(self, now_s: float, kind: str, text: str) -> None:
         """Arm, disarm, watchdogs, board messages, errors."""
 
+    def gains(self, now_s: float, time_boot_ms: int, gains: Gains, changes: dict, reset: bool) -> None:
+        """The gains in force from the step of the sample stamped ``time_boot_ms`` on (``changes``: the
+        parameters changed, by name); ``reset``: the controller was reset before that step."""
+
 
 class _NoTap:
     def truth(self, now_s, time_boot_ms, t_s, state) -> None:
@@ -47,6 +52,9 @@ class _NoTap:
         pass
 
     def event(self, now_s, kind, text) -> None:
+        pass
+
+    def gains(self, now_s, time_boot_ms, gains, changes, reset) -> None:
         pass
 
 
@@ -78,6 +86,10 @@ class FanOut:
     def event(self, now_s, kind, text) -> None:
         for tap in self.taps:
             tap.event(now_s, kind, text)
+
+    def gains(self, now_s, time_boot_ms, gains, changes, reset) -> None:
+        for tap in self.taps:
+            tap.gains(now_s, time_boot_ms, gains, changes, reset)
 
 
 class AppliedCommands(_NoTap):

@@ -11,6 +11,7 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | ``/motor_rpm`` | protobuf ``fcstack.MotorRpm`` | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |
 | ``/truth`` | protobuf ``fcstack.Truth`` | the true plant state (float32), SITL logs |
 | ``/link`` | json | link counters (received, sent, dropped, rejected, ...): an object of numbers |
+| ``/gains`` | json | time_boot_ms (the first step it applies to), changes (parameter -> value), reset (the controller was reset first), gains_toml: a gain change in flight |
 | ``/events`` | json | kind (arm, disarm, watchdog, rejected, info, error), text, fields |
 | ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes received, one datagram or serial read chunk per message |
 | ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes sent, one datagram or serial write per message |
@@ -98,6 +99,17 @@ def _object(title: str, properties: dict, required: list[str], additional: bool 
 
 _LINK = _object("fcstack link counters", {}, [], {"type": ["number", "null"]})
 
+_GAINS = _object(
+    "fcstack gain change",
+    {
+        "time_boot_ms": {"type": "integer"},
+        "changes": {"type": "object", "additionalProperties": {"type": ["number", "null"]}},
+        "reset": {"type": "boolean"},
+        "gains_toml": {"type": "string"},
+    },
+    ["time_boot_ms", "changes", "reset", "gains_toml"],
+)
+
 _EVENTS = _object(
     "fcstack event",
     {
@@ -116,6 +128,7 @@ CHANNELS: tuple[ChannelSpec, ...] = (
     _proto("/motor_rpm", "MotorRpm", "measured rotor speed"),
     _proto("/truth", "Truth", "true plant state (SITL and board emulator)"),
     ChannelSpec("/link", "json", "fcstack.Link", _LINK, "link counters"),
+    ChannelSpec("/gains", "json", "fcstack.Gains", _GAINS, "gain changes in flight, whole gain sets"),
     ChannelSpec("/events", "json", "fcstack.Event", _EVENTS, "arm, disarm, watchdog, rejected, info, error"),
     _proto(RAW_TOPICS["rx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes received"),
     _proto(RAW_TOPICS["tx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes sent"),

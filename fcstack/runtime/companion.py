@@ -5,7 +5,11 @@ waiting (heartbeats, until the board's heartbeat) -> arming (COMMAND_LONG arm, r
 ACTUATOR_OUTPUT_STATUS; simulated time 0 is the first of them) -> disarming -> done.
 
 The controller is called as ``controller.step(nav, reference(t), t)``; everything about links, clocks
-and watchdogs stays here. Navigation watchdog: no complete sample for 100 ms while armed (2 s in
+and watchdogs stays here. With an ``autopilot`` (``fcstack.vehicle.autopilot.Autopilot``) the reference
+is the autopilot's, the board is armed and disarmed as the autopilot wants, and gain changes it
+accepted are applied between two steps. With a scripted trajectory it starts the autopilot in its
+scripted mode and flies exactly as without one, until a ground station takes over; without one the
+companion waits disarmed (idle) for the operator, flies when armed, and is idle again after each disarm. Navigation watchdog: no complete sample for 100 ms while armed (2 s in
 lockstep, which the board announces in its heartbeat) -> stop commanding, send disarm, fail.
 """
 
@@ -37,6 +41,8 @@ from fcstack.core.wire import (
 )
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.nav import NavAssembler, Repeat
+from fcstack.vehicle.autopilot import Autopilot
+from fcstack.vehicle.modes import Mode
 
 ARM_RETRY_S = 0.1  # well inside the board's 200 ms command watchdog, should an ACK be lost
 ARM_TIMEOUT_S = 5.0
@@ -50,10 +56,12 @@ STATUSTEXT_KEPT = 20
 # (s per s) to follow clock drift, and a stamp may lead it by the slack before it is refused as "future".
 CLOCK_DRIFT_ALLOWANCE = 1e-3
 STAMP_SLACK_MS = 10
+BOARD_HEARTBEAT_LOST_S = 3.0  # the board's heartbeat is 1 Hz: three missed is a board the pre-arm check refuses
 
 
 class FlightState(enum.Enum):
     WAITING = "waiting"  # heartbeats out, until the board's heartbeat
+    IDLE = "idle"  # board seen, disarmed: waiting for the operator to arm (no scripted trajectory)
     ARMING = "arming"  # arm command repeated until the ACK (or an armed heartbeat)
     FLYING = "flying"  # every complete sample answered with a motor command
     DISARMING = "disarming"  # disarm sent, waiting for the board to confirm
@@ -62,6 +70,9 @@ class FlightState(enum.Enum):
 
 class FlightEvent(enum.Enum):
     BOARD_SEEN = "board_seen"
+    STANDBY = "standby"  # board seen, nothing scripted: wait for the operator
+    ARM_REQUEST = "arm_request"  # the autopilot wants the board armed
+    REST = "rest"  # disarmed (or the arm refused) with an operator in charge: idle again
     ARMED = "armed"  # ACK accepted, or the board's heartbeat says armed
     STOP = "stop"  # flight complete, navigation lost, refused, timed out, aborted: disarm
     DISARMED = "disarmed"  # the board confirmed, or the wait for it ran out
@@ -74,6 +85,12 @@ S, E = FlightState, FlightEvent
 TRANSITIONS: dict[tuple[FlightState, FlightEvent], FlightState] = {
     (S.WAITING, E.BOARD_SEEN): S.ARMING,
     (S.WAITING, E.STOP): S.DONE,
+    (S.WAITING, E.STANDBY): S.IDLE,
+    (S.IDLE, E.ARM_REQUEST): S.ARMING,
+    (S.IDLE, E.STOP): S.DONE,
+    (S.ARMING, E.REST): S.IDLE,
+    (S.FLYING, E.REST): S.IDLE,
+    (S.DISARMING, E.REST): S.IDLE,
     (S.ARMING, E.ARMED): S.FLYING,
     (S.ARMING, E.STOP): S.DISARMING,
     (S.FLYING, E.STOP): S.DISARMING,
@@ -113,6 +130,7 @@ class Companion:
         lockstep: bool | None = None,
         tap: FlightTap = NO_TAP,
         nav_limits: NavLimits = DEFAULT_NAV_LIMITS,
+        autopilot: Autopilot | None = None,
     ):
         self.controller, self.reference, self.duration_s = controller, reference, duration_s
         self.omega_max = omega_max_rad_s
@@ -143,6 +161,13 @@ class Companion:
         self.disarm_resend_s = 0.0
         self._clock_offset_ms: float | None = None  # least (arrival - stamp) seen, rising slowly
         self._offset_at_s = now_s
+        self.autopilot = autopilot
+        # An operator flies it (no scripted trajectory): idle between flights, each flight from t = 0.
+        self.operator = autopilot is not None and autopilot.scripted is None
+        self.board_hb_s = -math.inf
+        self.flights = 0
+        if autopilot is not None:
+            autopilot.rotor_rpm = self.stats.board_rpm
 
     @property
     def done(self) -> bool:
@@ -169,6 +194,11 @@ class Companion:
             return
         self.exit_code, self.reason = exit_code, reason
         self._event(now_s, "error" if exit_code else "info", reason)
+        if self.autopilot is not None:
+            self.autopilot.board_disarmed(now_s, reason)
+        if self.state is FlightState.IDLE:
+            self._go(FlightEvent.STOP)
+            return
         if self.state in (FlightState.FLYING, FlightState.ARMING):
             self.outbox.append(self.codec.command_long_arm(False, *BOARD))
             self.disarm_deadline = now_s + DISARM_WAIT_S
@@ -215,6 +245,7 @@ class Companion:
                 self._event(now_s, "info", f"board: {text}")
 
     def _on_heartbeat(self, msg, now_s: float) -> None:
+        self.board_hb_s = now_s
         if not self.board_seen:
             self.board_seen = True
             self._event(now_s, "info", "board heartbeat seen")
@@ -228,11 +259,16 @@ class Companion:
                 self._event(now_s, "disarm", "the board reports it is disarmed")
                 said = (f": {self.stats.statustext[-1]}" if self.stats.statustext
                         else " (its own run may be shorter than this flight's duration)")
+                if self.autopilot is not None:
+                    self.autopilot.board_disarmed(now_s, f"the board disarmed during the flight{said}")
+                if self.operator:
+                    self._go(FlightEvent.REST)
+                    return
                 self.exit_code, self.reason = 1, f"the board disarmed during the flight{said}"
                 self._go(FlightEvent.BOARD_DISARMED)
             elif self.state is FlightState.DISARMING:
                 self._event(now_s, "disarm", "disarmed")
-                self._go(FlightEvent.DISARMED)
+                self._disarmed()
 
     def _on_ack(self, msg, now_s: float) -> None:
         if msg.command != MAV_CMD_COMPONENT_ARM_DISARM:
@@ -240,11 +276,18 @@ class Companion:
         if self.state is FlightState.ARMING:
             if msg.result == mavlink.MAV_RESULT_ACCEPTED:
                 self._armed(now_s, "armed")
+            elif self.operator:
+                self._event(now_s, "error", f"the board refused to arm (MAV_RESULT {msg.result})")
+                self.autopilot.board_disarmed(now_s, f"the board refused to arm (MAV_RESULT {msg.result})")
+                self._go(FlightEvent.REST)
             else:
                 self._begin_disarm(now_s, 1, f"the board refused to arm (MAV_RESULT {msg.result})")
         elif self.state is FlightState.DISARMING:
             self._event(now_s, "disarm", "disarmed")
-            self._go(FlightEvent.DISARMED)
+            self._disarmed()
+
+    def _disarmed(self) -> None:
+        self._go(FlightEvent.REST if self.operator else FlightEvent.DISARMED)
 
     def _track_clock(self, now_s: float, stamp_ms: int) -> None:
         """The board clock's offset from ours, from the least-delayed samples: a late sample cannot raise
@@ -274,12 +317,21 @@ class Companion:
         self._go(FlightEvent.ARMED)
         self.last_nav_s = now_s
         self._event(now_s, "arm", text)
+        ap = self.autopilot
+        if ap is not None and ap.scripted is not None and self.flights == 0:
+            ap.start_scripted(now_s)
+        self.flights += 1
 
     def _on_sample(self, s: NavSample | Repeat, now_s: float) -> None:
+        ap = self.autopilot
         if self.state is not FlightState.FLYING:
             self.stats.pre_arm_samples += 1
             if isinstance(s, NavSample):
                 self.pre_arm_last = s
+                if ap is not None:
+                    ap.observe(s, now_s)
+                    if ap.pending_gains is not None:
+                        self._apply_gains(s.time_boot_ms, now_s, False)
             return
         if isinstance(s, Repeat):
             if s.time_boot_ms == self.last_answer_ms and self.last_answer:
@@ -295,11 +347,26 @@ class Companion:
         self.last_nav_s = now_s
         if self.t0_ms is None:
             self.t0_ms = s.time_boot_ms
+            if self.operator:  # each operator flight starts afresh; the log marks it for the replay
+                self.controller.reset()
+                self._apply_gains(s.time_boot_ms, now_s, True)
         t = (s.time_boot_ms - self.t0_ms) / 1000.0
-        if t > self.duration_s + 1e-9:
-            self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
-            return
-        ref = self.reference(t)
+        if ap is None:
+            if t > self.duration_s + 1e-9:
+                self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
+                return
+            ref = self.reference(t)
+        else:
+            if ap.pending_gains is not None:
+                self._apply_gains(s.time_boot_ms, now_s, False)
+            if ap.mode is Mode.SCRIPTED and t > self.duration_s + 1e-9:
+                ap.scripted_done(now_s)
+                self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
+                return
+            if not ap.want_armed:
+                self._begin_disarm(now_s, 0, "disarmed by the autopilot")
+                return
+            ref = ap.reference(s, t, now_s)
         cmd = self.controller.step(s, ref, t)
         st = self.stats
         st.samples += 1
@@ -321,8 +388,22 @@ class Companion:
         self.last_answer, self.last_answer_ms = out, s.time_boot_ms
         st.commands_sent += 1
         self.answered = True
-        if t >= self.duration_s - 1e-9:
+        if t >= self.duration_s - 1e-9 and (ap is None or ap.mode is Mode.SCRIPTED):
+            if ap is not None:
+                ap.scripted_done(now_s)
             self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
+
+    def _apply_gains(self, stamp_ms: int, now_s: float, reset: bool) -> None:
+        """Gain changes the autopilot accepted, before the step of the sample stamped ``stamp_ms`` (and
+        the controller's reset at an operator flight's first step), into the controller and the log."""
+        taken = self.autopilot.take_gains()
+        changes: dict = {}
+        if taken is not None:
+            gains, changes = taken
+            self.controller.set_gains(gains)
+            self._event(now_s, "info", "gains changed: " + ", ".join(f"{k} = {v:g}" for k, v in changes.items()))
+        if taken is not None or reset:
+            self.tap.gains(now_s, stamp_ms, self.controller.gains, changes, reset)
 
     # --- time ---------------------------------------------------------------------------------------
 
@@ -332,9 +413,20 @@ class Companion:
         if now_s >= self.next_hb_s:
             self.outbox.append(self._heartbeat())
             self.next_hb_s = now_s + HEARTBEAT_PERIOD_S
+        ap = self.autopilot
+        if ap is not None:
+            self._autopilot_poll(ap, now_s)
         if self.state is FlightState.WAITING and self.board_seen:
-            self._go(FlightEvent.BOARD_SEEN)
+            self._go(FlightEvent.STANDBY if self.operator else FlightEvent.BOARD_SEEN)
             self.next_arm_s = self.arm_start_s = now_s
+        if self.state is FlightState.IDLE:
+            if not ap.want_armed:
+                return self.next_hb_s
+            self._go(FlightEvent.ARM_REQUEST)
+            self.next_arm_s = self.arm_start_s = now_s
+            self.t0_ms, self.last_answer, self.last_answer_ms = None, b"", -1
+        if self.state is FlightState.ARMING and self.operator and not ap.want_armed:
+            self._begin_disarm(now_s, 0, "arm cancelled by the autopilot")
         if self.state is FlightState.ARMING and now_s - self.arm_start_s > ARM_TIMEOUT_S:
             self._begin_disarm(now_s, 1, f"the board did not acknowledge the arm command within {ARM_TIMEOUT_S:g} s")
             return now_s
@@ -361,6 +453,16 @@ class Companion:
             return min(self.next_hb_s, self.next_arm_s)
         return self.next_hb_s
 
+    def _autopilot_poll(self, ap: Autopilot, now_s: float) -> None:
+        ap.board_ok = now_s - self.board_hb_s < BOARD_HEARTBEAT_LOST_S
+        ap.tick(now_s)
+        if self.state is FlightState.FLYING and not ap.want_armed:
+            self._begin_disarm(now_s, 0, "disarmed by the autopilot")
+        if ap.events:
+            for kind, text in ap.events:
+                self._event(now_s, kind, text)
+            ap.events.clear()
+
     def summary(self) -> dict:
         st = self.stats
         n = max(1, st.samples)
@@ -386,4 +488,6 @@ class Companion:
             "statustext_received": st.statustext_received,
             "events": list(st.events),
             "events_dropped": st.events_dropped,
+            **({} if self.autopilot is None else {"vehicle": {
+                "mode": self.autopilot.mode.value, "flights": self.flights, "refused": dict(self.autopilot.errors)}}),
         }

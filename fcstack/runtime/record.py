@@ -8,6 +8,7 @@ import time
 import tomllib
 
 from fcstack import __version__
+from fcstack.config import gains_toml
 from fcstack.core.types import NavSample, PlantState, Reference
 from fcstack.logs import (
     TIME_BASE_LOCKSTEP,
@@ -79,6 +80,12 @@ class Recorder:
             tel["time_boot_ms"] = s.time_boot_ms
             w.write("/control", ns, tel)
         w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
+
+    def gains(self, now_s: float, time_boot_ms: int, gains, changes: dict, reset: bool) -> None:
+        """The gains in force from the step stamped ``time_boot_ms`` on, whole (``fcstack replay`` applies
+        them at that step; ``fcstack log gains`` writes the last ones out)."""
+        self.w.write("/gains", self._t(now_s), {"time_boot_ms": time_boot_ms, "changes": dict(changes),
+                                                "reset": reset, "gains_toml": gains_toml(gains)})
 
     def rpm(self, now_s: float, index: int, rpm: float) -> None:
         self.w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm,

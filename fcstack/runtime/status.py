@@ -38,6 +38,9 @@ class StatusLine:
     def rpm(self, now_s: float, index: int, rpm: float) -> None:
         pass
 
+    def gains(self, now_s, time_boot_ms, gains, changes, reset) -> None:
+        pass
+
     def applied(self, now_s: float, time_boot_ms: int, omega_rad_s: Vec4) -> None:
         pass
 
