@@ -11,13 +11,11 @@ companion's clock (ground-station timing), ``t_s`` the flight's time (control st
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.config import gains_toml
 from fcstack.control.analysis import Delays, stability_problem
 from fcstack.core.params import Gains, Vehicle
 from fcstack.core.types import NavSample, Reference, Vec3
@@ -493,7 +491,6 @@ class Autopilot:
             problem = stability_problem(self.vehicle, gains, self.delays, self.control_hz)
             if problem:
                 return self._param_refused(spec, f"PARAM_SET {name} = {value:g} refused: {problem}")
-            gains = _with_text(gains)
             self.pending_gains = gains
             self.param_changes[name] = value
         self.gains, self.settings = gains, settings
@@ -611,7 +608,3 @@ _MISSION_IDS = frozenset((
     mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mavlink.MAVLINK_MSG_ID_MISSION_REQUEST, mavlink.MAVLINK_MSG_ID_MISSION_ACK,
 ))
 
-
-def _with_text(g: Gains) -> Gains:
-    """``g`` carrying its own TOML text, as a loaded set does (logs attach it; ``fly --gains`` reads it)."""
-    return dataclasses.replace(g, source_text=gains_toml(g))

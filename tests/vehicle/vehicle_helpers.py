@@ -94,7 +94,16 @@ def acks(replies) -> list[int]:
 
 
 def texts(ap: Autopilot) -> list[str]:
-    return [m.text for m in ap.outbox if type(m).id == mavlink.MAVLINK_MSG_ID_STATUSTEXT]
+    """The STATUSTEXTs in the outbox, chunks joined back into whole texts."""
+    out, parts = [], []
+    for m in ap.outbox:
+        if type(m).id != mavlink.MAVLINK_MSG_ID_STATUSTEXT:
+            continue
+        parts.append(m.text)
+        if m.id == 0 or len(m.text.encode()) < 50:
+            out.append("".join(parts))
+            parts = []
+    return out
 
 
 def fly(ap: Autopilot, seconds: float, now0: float, t0: float, follow: bool = True, nav=None):
