@@ -12,6 +12,7 @@ from fcstack.core.params import Scenario
 from fcstack.core.taps import NO_TAP, FanOut
 from fcstack.link.signing import MavlinkSigning
 from fcstack.logs import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME, FlightLogWriter
+from fcstack.runtime.gcs import GroundStations
 from fcstack.runtime.idle import IdleWork
 from fcstack.runtime.live import LiveView, parse_address
 from fcstack.runtime.record import open_log
@@ -76,9 +77,13 @@ def status_line(status: Progress | None, controller: Controller | None = None) -
     return None if status is None else StatusLine(status, controller, STATUS_PERIOD_S)
 
 
-def idle_link(link: Transport, writer: FlightLogWriter | None) -> Transport:
-    """The link as the loop sees it: the log is written in the loop's waiting time (``runtime.idle``)."""
-    return link if writer is None else IdleWork(link, writer.idle_work)
+def idle_link(link: Transport, writer: FlightLogWriter | None, stations: GroundStations | None = None) -> Transport:
+    """The link as the loop sees it: the log is written and the ground stations are served in the loop's
+    waiting time (``runtime.idle``), never between a sample and its command."""
+    work = ([writer.idle_work] if writer is not None else []) + ([stations.work] if stations is not None else [])
+    if not work:
+        return link
+    return IdleWork(link, *work, wake=stations.wake if stations is not None else None)
 
 
 def join_taps(*taps):

@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from fcstack import __version__
 from fcstack.app.common import (
     Progress,
     check_foxglove,
@@ -30,15 +31,22 @@ from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.runtime.companion import Companion, FlightState
+from fcstack.runtime.gcs import CompanionView, GcsLink, GroundStations
+from fcstack.runtime.idle import IdleWork
 from fcstack.runtime.live import LiveViewError
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.runtime.record import Recorder
 from fcstack.trajectory import make_reference
-from fcstack.transport import LinkClosed, LinkError, Transport, UdpTransport
+from fcstack.transport import LinkClosed, LinkError, Transport, UdpTransport, open_gcs_link
+from fcstack.vehicle.geo import GeoOrigin, parse_origin
+from fcstack.vehicle.groundlink import GroundLink
 from firmware_bridge.contract import BudgetError
 from firmware_bridge.serial_budget import serial_link_budget
 
 DEFAULT_PORT = 14560
+DEFAULT_GCS = "udpout:127.0.0.1:14550"  # where PX4 and ArduPilot SITL send to: QGroundControl's and MAVSDK's port
+DEFAULT_ORIGIN_TEXT = "47.397742,8.545594,488.0"  # PX4 SITL's home (Zurich), for the ground station's map
+GCS_FLUSH_PIECES = 2000  # after the flight: what is queued for the ground stations (the last events) goes out
 LOCKSTEP_SPIN_S = 0.002  # see runtime.loop.run
 STATUS_EVERY_S = 2.0
 
@@ -61,6 +69,10 @@ class FlyOptions:
     cpu: int | None = None  # pin to this core
     foxglove: str | None = None  # HOST:PORT: stream the flight live to Foxglove
     quiet: bool = False  # no status line
+    gcs: tuple[str, ...] = (DEFAULT_GCS,)  # ground-station endpoints
+    no_gcs: bool = False
+    gcs_signing_key: str | None = None  # only signed frames on the ground-station links
+    origin: str | None = None  # LAT,LON,ALT of the NED origin (None: DEFAULT_ORIGIN_TEXT)
 
 
 def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
@@ -79,6 +91,9 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     if opts.log and not opts.no_log and Path(opts.log).exists():
         raise InputError(f"--log {opts.log}: file exists; a flight log is never overwritten")
     signing = signing_from_file(opts.signing_key)
+    origin = origin_from_text(opts.origin)
+    gcs_endpoints = () if opts.no_gcs else opts.gcs
+    signing_from_file(opts.gcs_signing_key)  # a bad key file is refused before anything opens
     try:
         budget = serial_link_budget(opts.connect, opts.rate_hz, signing is not None)
     except BudgetError as e:
@@ -89,28 +104,77 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     realtime = apply_realtime(opts.realtime_priority, opts.cpu)
     if realtime:
         progress(f"real-time scheduling: {realtime}")
-    link = open_transport(opts.connect)
+    gcs = open_gcs_links(gcs_endpoints, opts.gcs_signing_key)
+    try:
+        link = open_transport(opts.connect)
+    except InputError:
+        for _, t, _ in gcs:
+            t.close()
+        raise
     if budget is not None:
         progress(f"serial link budget: {budget.summary()}")
+    for name, _, _ in gcs:
+        progress(f"ground station link {name}: system 1, component 1")
     return fly(link, controller, make_reference(trajectory), duration, vehicle, signing,
                {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
                 "control_hz": opts.rate_hz, "structure": controller.structure, "mode": "position",
                 "attitude_law": "quaternion", "duration_s": duration},
                connect=opts.connect, lockstep=opts.lockstep, wait_s=opts.wait_s, log=opts.log,
-               no_log=opts.no_log, progress=progress, foxglove=opts.foxglove, status=None if opts.quiet else status)
+               no_log=opts.no_log, progress=progress, foxglove=opts.foxglove, status=None if opts.quiet else status,
+               gcs=gcs, origin=origin)
+
+
+def origin_from_text(text: str | None) -> GeoOrigin:
+    """``--origin LAT,LON,ALT`` (None: PX4 SITL's home); InputError naming the option."""
+    try:
+        return parse_origin(text if text is not None else DEFAULT_ORIGIN_TEXT)
+    except ValueError as e:
+        raise InputError(f"--origin {e}") from None
+
+
+def open_gcs_links(endpoints, key_file: str | None) -> list[tuple[str, Transport, MavlinkSigning | None]]:
+    """Open every ``--gcs`` endpoint (each with its own signing state when a key is given); InputError on
+    the first that cannot open, after closing those already open."""
+    links: list = []
+    if len(set(endpoints)) != len(endpoints):
+        raise InputError(f"--gcs: an endpoint is given twice ({', '.join(endpoints)})")
+    for conn in endpoints:
+        try:
+            links.append((conn, open_gcs_link(conn), signing_from_file(key_file)))
+        except LinkError as e:
+            for _, t, _ in links:
+                t.close()
+            raise InputError(f"--gcs {e}") from None
+    return links
+
+
+def ground_stations(comp: Companion, gcs: list, origin: GeoOrigin | None, now_s: float) -> tuple:
+    """The flight's ground-station links, showing what ``comp`` flies: (stations, the view tap)."""
+    view = CompanionView(comp, origin, time.monotonic)
+    links = [GcsLink(name, t, GroundLink(None, view.status, now_s, capabilities=0, version=__version__), signing)
+             for name, t, signing in gcs]
+    return GroundStations(links, view, time.monotonic), view
 
 
 def fly(link: Transport, controller: Controller, reference, duration_s: float, vehicle: Vehicle,
         signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
         wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress,
-        foxglove: str | None = None, status: Progress | None = None) -> dict:
-    """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link.
+        foxglove: str | None = None, status: Progress | None = None, gcs: list | None = None,
+        origin: GeoOrigin | None = None) -> dict:
+    """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link (and the ``gcs`` links).
 
-    ``foxglove``: a live view's address; ``status``: where the status line goes (None: no status line)."""
+    ``foxglove``: a live view's address; ``status``: where the status line goes (None: no status line);
+    ``gcs``: open ground-station links, (name, transport, signing) each; ``origin``: the NED origin's
+    geodetic position for them."""
     codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD, datagrams=link.datagrams)
     comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
                      lockstep=lockstep, nav_limits=vehicle.nav_limits)
+    stations = view = None
+    if gcs:
+        stations, view = ground_stations(comp, gcs, origin, time.monotonic())
+        comp.tap = view  # the board's arrival is already an event for them
+    wait_link = IdleWork(link, stations.work, wake=stations.wake) if stations else link
     stats = LoopStats()
     writer = rec = live = None
     interrupted = False
@@ -124,7 +188,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             for d in comp.outbox:
                 link.send(d)
             comp.outbox.clear()
-            data = link.recv(0.1)
+            data = wait_link.recv(0.1)
             if data:
                 comp.receive(data, time.monotonic())
             now = time.monotonic()
@@ -141,8 +205,10 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             sink = live.sink if live else writer
             if sink is not None:
                 rec = Recorder(sink, comp.lockstep, controller)
-            comp.tap = join_taps(rec, status_line(status, controller))
-            run(idle_link(link, sink), comp, raw_tap=rec.raw if rec else None, stats=stats,
+            comp.tap = join_taps(rec, status_line(status, controller), view)
+            if stations is not None:
+                stations.set_log_event(rec.event if rec else None)
+            run(idle_link(link, sink, stations), comp, raw_tap=rec.raw if rec else None, stats=stats,
                 spin_s=LOCKSTEP_SPIN_S if comp.lockstep else 0.0)
     except LiveViewError:  # the server could not start, before the arm: bad input, not a failed flight
         raise
@@ -160,6 +226,8 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         _drain(link, comp)
     finally:
         link.close()
+        if stations is not None:
+            _flush_ground_stations(stations)
         if rec is not None:
             rec.link(time.monotonic(), comp.codec.counters.as_dict())
         if live is not None:
@@ -173,7 +241,18 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
     out.update(timing_summary(stats, None if comp.lockstep else controller.dt))
     if writer is not None:
         out["log"] = str(writer.path)
+    if stations is not None:
+        out["gcs"] = stations.summary()
     return out
+
+
+def _flush_ground_stations(stations: GroundStations) -> None:
+    """Send what waits for the ground stations (the flight's last events), bounded, then close their links."""
+    with contextlib.suppress(LinkError, OSError):
+        for _ in range(GCS_FLUSH_PIECES):
+            if not stations.work():
+                break
+    stations.close()
 
 
 def _drain(link: Transport, comp: Companion) -> None:

@@ -10,7 +10,7 @@ from fcstack.app.case import CaseOptions, run_case_command
 from fcstack.app.config import builtin_text
 from fcstack.app.demo import DemoOptions, run_demo
 from fcstack.app.firmware import FirmwareOptions, run_firmware_build
-from fcstack.app.fly import FlyOptions, run_fly
+from fcstack.app.fly import DEFAULT_GCS, FlyOptions, run_fly
 from fcstack.app.gains import gains_check, report_dict
 from fcstack.app.logs import export, info, plot_log, replay_log
 from fcstack.app.sitl import SitlOptions, run_sitl
@@ -69,7 +69,9 @@ def cmd_fly(args) -> int:
         summary = run_fly(FlyOptions(args.connect, args.trajectory, args.duration, args.rate, args.structure,
                                      args.lockstep, args.wait, args.signing_key, args.vehicle, args.gains, args.log,
                                      args.no_log, args.realtime_priority, args.cpu, foxglove=args.foxglove,
-                                     quiet=args.quiet), console.progress, console.status)
+                                     quiet=args.quiet, gcs=tuple(args.gcs) if args.gcs else (DEFAULT_GCS,),
+                                     no_gcs=args.no_gcs, gcs_signing_key=args.gcs_signing_key,
+                                     origin=args.origin), console.progress, console.status)
     finally:
         console.close()
     if not summary["ok"]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fcstack import __version__
-from fcstack.app.fly import DEFAULT_PORT
+from fcstack.app.fly import DEFAULT_GCS, DEFAULT_ORIGIN_TEXT, DEFAULT_PORT
 from fcstack.app.realtime import DEFAULT_PRIORITY
 from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
@@ -117,6 +117,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how long to wait for the board's heartbeat before giving up (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
+    gcs = p.add_mutually_exclusive_group()
+    gcs.add_argument("--gcs", action="append", metavar="CONN",
+                     help="a ground-station endpoint, repeatable: udpout:HOST:PORT (QGroundControl, MAVSDK, MAVProxy "
+                     "listening there), udpin:HOST:PORT (serves every client heard in the last 5 s), tcpin:..., "
+                     f"tcp:...; fly is system 1, component 1 there (default: {DEFAULT_GCS})")
+    gcs.add_argument("--no-gcs", action="store_true", help="no ground-station endpoint")
+    p.add_argument("--gcs-signing-key", metavar="FILE",
+                   help="accept only MAVLink 2 frames signed with this key on the ground-station links (and sign "
+                   "ours); unsigned or forged frames are dropped and counted")
+    p.add_argument("--origin", metavar="LAT,LON,ALT",
+                   help="geodetic position of the NED origin, degrees and metres above sea level, for the ground "
+                   f"station's map (default: {DEFAULT_ORIGIN_TEXT}, PX4 SITL's home)")
     _add_config(p, scenario=False)
     _add_realtime(p)
     _add_log(p)

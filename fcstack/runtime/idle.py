@@ -1,25 +1,36 @@
-"""Give the control loop's waiting time to background work (the flight log), one small piece at a time.
+"""Give the control loop's waiting time to background work (the flight log, the ground stations), one small
+piece at a time.
 
-``IdleWork(transport, work)`` is the transport the loop sees. Whenever the loop asks for input and
-none is there yet, it runs ``work()`` (one message of the log writer: a few microseconds) and looks
-again, until the work is done or input arrives; then it waits as the loop asked. A step is never
-interrupted: the work happens between steps, in time the loop would have spent spinning or
-sleeping, and an arriving sample waits at most for one piece of work.
+``IdleWork(transport, work...)`` is the transport the loop sees. Whenever the loop asks for input and
+none is there yet, it runs ``work()`` (one message of the log writer, one ground-station datagram or
+telemetry message: a few to a few tens of microseconds) and looks again, until the work is done or input
+arrives; then it waits as the loop asked. A step is never interrupted: the work happens between steps, in
+time the loop would have spent spinning or sleeping, and an arriving sample waits at most for one piece
+of work.
+
+``wake``: more work may arrive while the loop waits (a ground station's datagram, a telemetry message
+falling due). It returns the descriptors to watch and when the next piece falls due; the wait then
+watches them beside the transport, does that work, and goes on waiting until input or the loop's deadline.
 """
 
 from __future__ import annotations
 
+import select
 import time
 from collections.abc import Callable
 
 from fcstack.transport import Transport
 
+Wake = Callable[[], tuple[list[int], float]]
+
 
 class IdleWork:
-    def __init__(self, transport: Transport, *work: Callable[[], bool], clock=time.monotonic):
+    def __init__(self, transport: Transport, *work: Callable[[], bool], clock=time.monotonic,
+                 wake: Wake | None = None):
         self._t = transport
         self._work = work
         self._clock = clock
+        self._wake = wake
         self.datagrams = transport.datagrams
 
     def send(self, data: bytes) -> None:
@@ -37,15 +48,40 @@ class IdleWork:
                 return data
             if deadline is not None and self._clock() >= deadline:
                 return b""
+        if self._wake is not None and (timeout_s is None or timeout_s > 0.0):
+            return self._wait_watching(deadline)
         if deadline is None:
             return recv(None)
         return recv(max(0.0, deadline - self._clock())) if timeout_s > 0.0 else b""
+
+    def _wait_watching(self, deadline: float | None) -> bytes:
+        """Wait for the transport until ``deadline``, doing the work that arrives or falls due meanwhile."""
+        recv, fd = self._t.recv, self._t.fileno()
+        while True:
+            fds, due_s = self._wake()
+            now = self._clock()
+            until = due_s if deadline is None else min(deadline, due_s)
+            timeout = None if until == float("inf") else max(0.0, until - now)
+            ready, _, _ = select.select([fd, *fds], (), (), timeout)
+            if fd in ready:
+                data = recv(0.0)
+                if data:
+                    return data
+            while self._one_piece():
+                data = recv(0.0)
+                if data:
+                    return data
+            if deadline is not None and self._clock() >= deadline:
+                return b""
 
     def _one_piece(self) -> bool:
         did = False
         for work in self._work:
             did = work() or did
         return did
+
+    def fileno(self) -> int:
+        return self._t.fileno()
 
     def bind_sender(self) -> None:
         self._t.bind_sender()

@@ -147,3 +147,79 @@ def open_udp_out(name: str, host: str, port: int) -> UdpTransport:
         sock.close()
         raise os_error(name, exc) from None
     return UdpTransport(name, sock, addr, serves=False)
+
+
+CLIENT_TIMEOUT_S = 5.0  # a udpin client not heard from for this long is no longer sent to (as mavlink-router)
+
+
+class UdpClientsTransport(UdpTransport):
+    """udpin for ground stations: serves every address heard in the last ``client_timeout_s`` seconds.
+
+    Each datagram goes to every current client (a relay's broadcast, as mavlink-router and MAVProxy's
+    outputs do); ``last_sender`` is who sent the datagram just received. Until a client speaks, sends are
+    dropped and counted in ``dropped_no_peer``.
+    """
+
+    def __init__(self, name: str, sock: socket.socket, client_timeout_s: float = CLIENT_TIMEOUT_S,
+                 clock=time.monotonic) -> None:
+        super().__init__(name, sock, None, serves=True)
+        self.client_timeout_s = client_timeout_s
+        self._clock = clock
+        self._heard: dict[tuple, float] = {}  # address -> when last heard (monotonic s)
+        self.clients_seen = 0
+
+    @property
+    def clients(self) -> list[tuple]:
+        """The addresses sent to now (heard within the timeout)."""
+        limit = self._clock() - self.client_timeout_s
+        for addr in [a for a, t in self._heard.items() if t < limit]:
+            del self._heard[addr]
+        return list(self._heard)
+
+    def bind_sender(self) -> None:
+        """Every client is served: nothing to bind."""
+
+    def release_peer(self) -> None:
+        """Every client is served: nothing to release."""
+
+    def send(self, data: bytes) -> None:
+        self._check_open()
+        clients = self.clients
+        if not clients:
+            self.dropped_no_peer += 1
+            return
+        for addr in clients:
+            try:
+                self._sock.sendto(data, addr)
+            except OSError as exc:
+                if exc.errno in _UDP_SEND_TRANSIENT:
+                    self.dropped_send += 1
+                    continue
+                raise LinkError(f"{self.name}: send failed: {exc.strerror or exc}") from None
+
+    def _recv(self, timeout_s, deadline) -> bytes:
+        sock = self._sock
+        while True:
+            try:
+                data, addr = sock.recvfrom(RECV_SIZE)
+            except BlockingIOError:
+                if not wait_readable(self._poller, timeout_s, deadline, self._wait_fd):
+                    return b""
+                continue
+            except ConnectionRefusedError:
+                continue
+            except OSError as exc:
+                if self._closed:
+                    raise LinkClosed(f"{self.name}: link closed") from None
+                raise LinkError(f"{self.name}: receive failed: {exc.strerror or exc}") from None
+            if addr not in self._heard:
+                self.clients_seen += 1
+            self._heard[addr] = self._clock()
+            self.last_sender = addr
+            return data
+
+
+def open_udp_clients(name: str, host: str, port: int) -> UdpClientsTransport:
+    """udpin serving every client heard lately (ground stations), not only the first."""
+    plain = open_udp_in(name, host, port)
+    return UdpClientsTransport(name, plain._sock)

@@ -1,0 +1,251 @@
+"""The ground-station links of ``fcstack fly``: bytes in and out of each link, one small piece at a time.
+
+Each link has its transport, its own ``MavlinkCodec`` (system 1, component 1: the vehicle's autopilot as
+ground stations see it; any sender accepted, or only signed frames with a key) and its own
+``GroundLink`` (message intervals, telemetry schedule). ``GroundStations.work`` does one piece (one
+datagram read and answered, or one message encoded and sent) and says whether it did any: the control
+loop calls it in its idle time (``runtime.idle.IdleWork``), so ground-station traffic never sits between
+a navigation sample and its motor command.
+
+Until a vehicle that commands is attached (the autopilot), ``CompanionView`` shows the flight the
+companion flies: its status for telemetry and its events as STATUSTEXT.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import select
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fcstack.core.types import NavSample, Reference, Vec3, Vec4
+from fcstack.link.codec import MavlinkCodec
+from fcstack.link.signing import MavlinkSigning
+from fcstack.transport import LinkError, Transport
+from fcstack.vehicle.geo import GeoOrigin
+from fcstack.vehicle.groundlink import OUR_COMPID, OUR_SYSID, GroundLink, severity_of, statustext_chunks
+
+NAV_STALE_S = 0.5  # no sample for this long: navigation shown unhealthy
+QUEUE_MAX = 512  # messages waiting to be sent on one link; beyond it the oldest telemetry is dropped, counted
+LINK_COUNTERS = ("frames_received", "frames_sent", "crc_errors", "parse_errors", "signature_failures",
+                 "replayed", "unsigned_rejected", "signed_unexpected")
+# Custom modes in PX4's layout (main mode bits 16-23, sub mode 24-31): what a watch-only view shows.
+_PX4_AUTO, _SUB_LOITER, _SUB_SCRIPTED = 4, 3, 100
+
+
+def _custom_mode(main: int, sub: int) -> int:
+    return main << 16 | sub << 24
+
+
+@dataclass(frozen=True, slots=True)
+class FlightStatus:
+    """The fields of ``fcstack.vehicle.status.VehicleStatus`` that telemetry reads."""
+
+    armed: bool
+    custom_mode: int
+    base_mode: int
+    landed_state: int
+    nav: NavSample | None
+    nav_ok: bool
+    board_ok: bool
+    reference: Reference | None
+    origin: GeoOrigin | None
+    home_ned_m: Vec3 | None
+    rotor_rad_s: Vec4 | None
+    errors: dict = field(default_factory=dict)
+
+
+class CompanionView:
+    """A ``FlightTap`` that keeps what the companion flies (the latest sample, reference, rotor speeds) and
+    turns its events into STATUSTEXT; ``status()`` is the snapshot telemetry is built from."""
+
+    def __init__(self, companion, origin: GeoOrigin | None, clock: Callable[[], float], scripted: bool = True) -> None:
+        self._comp = companion
+        self._clock = clock
+        self.origin = origin
+        self.nav: NavSample | None = None
+        self.reference: Reference | None = None
+        self.rotor = [0.0, 0.0, 0.0, 0.0]
+        self.home_ned_m: Vec3 | None = None
+        self.mode = _custom_mode(_PX4_AUTO, _SUB_SCRIPTED if scripted else _SUB_LOITER)
+        self.outbox: list = []  # STATUSTEXT for every ground station (as the autopilot's outbox)
+
+    def step(self, now_s, sample, ref, t_s, cmd) -> None:
+        self.nav, self.reference = sample, ref
+        if self.home_ned_m is None:
+            self.home_ned_m = sample.pos_ned_m  # PX4 sets home at the arm
+
+    def rpm(self, now_s, index, rpm) -> None:
+        self.rotor[index] = rpm
+
+    def event(self, now_s, kind, text) -> None:
+        self.outbox.append((severity_of(kind), text))
+
+    def status(self) -> FlightStatus:
+        comp = self._comp
+        armed = comp.state.value == "flying"
+        nav = self.nav if self.nav is not None else comp.pre_arm_last
+        nav_ok = nav is not None and self._clock() - comp.last_sample_s < NAV_STALE_S
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        # Rotor speeds: the board's RAW_RPM (rev/min), as rad/s.
+        rotor = tuple(x * (2.0 * math.pi / 60.0) for x in self.rotor)
+        return FlightStatus(
+            armed=armed, custom_mode=self.mode, base_mode=base,
+            landed_state=mavlink.MAV_LANDED_STATE_IN_AIR if armed else mavlink.MAV_LANDED_STATE_UNDEFINED,
+            nav=nav, nav_ok=nav_ok, board_ok=comp.board_seen, reference=self.reference, origin=self.origin,
+            home_ned_m=self.home_ned_m if self.home_ned_m is not None else (0.0, 0.0, 0.0),
+            rotor_rad_s=rotor, errors={"commands_suppressed": comp.stats.commands_suppressed})
+
+
+class GcsLink:
+    """One ground-station endpoint: its transport, codec and protocol state, and what waits to be sent."""
+
+    def __init__(self, name: str, transport: Transport, ground: GroundLink, signing: MavlinkSigning | None) -> None:
+        self.name = name
+        self.transport = transport
+        self.ground = ground
+        self.codec = MavlinkCodec(OUR_SYSID, OUR_COMPID, signing=signing, datagrams=transport.datagrams,
+                                  accept_mavlink1=signing is None)
+        self.queue: deque = deque()
+        self.dropped_queue = 0
+        self.send_errors = 0
+        self.senders: set[tuple[int, int]] = set()
+
+
+class GroundStations:
+    """Every ground-station link of a flight, served in the loop's idle time.
+
+    ``vehicle``: the autopilot (``handle``, ``outbox``, ``gcs_heartbeat``, ``status``) or a ``CompanionView``
+    (watch only: commands answered UNSUPPORTED). ``log_event(now_s, kind, text)``: where the links' own
+    events go (the flight log).
+    """
+
+    def __init__(self, links: list[GcsLink], vehicle, clock: Callable[[], float],
+                 log_event: Callable[[float, str, str], None] | None = None) -> None:
+        self.links = links
+        self.vehicle = vehicle
+        self._clock = clock
+        self._log_event = log_event
+        self._next_text_id = 1
+        self._fds = [link.transport.fileno() for link in links]
+
+    @property
+    def fds(self) -> list[int]:
+        return self._fds
+
+    def wake(self) -> tuple[list[int], float]:
+        """For ``IdleWork``: the descriptors to watch, and when telemetry or queued output next needs a piece."""
+        if self.vehicle.outbox or any(link.queue for link in self.links):
+            return self._fds, self._clock()
+        return self._fds, min((link.ground.next_due_s for link in self.links), default=math.inf)
+
+    def set_log_event(self, log_event: Callable[[float, str, str], None] | None) -> None:
+        self._log_event = log_event
+
+    def _event(self, now_s: float, kind: str, text: str) -> None:
+        if self._log_event is not None:
+            self._log_event(now_s, kind, text)
+
+    def work(self) -> bool:
+        """One piece of ground-station work; False when there was none."""
+        now = self._clock()
+        for link in self.links:
+            try:
+                data = link.transport.recv(0.0)
+            except LinkError as e:
+                link.send_errors += 1
+                if link.send_errors == 1:
+                    self._event(now, "error", f"ground station {link.name}: {e}")
+                continue
+            if data:
+                self._receive(link, data, now)
+                return True
+        for link in self.links:
+            if link.queue:
+                self._send(link, link.queue.popleft())
+                return True
+        if self.vehicle.outbox:
+            self._broadcast(now)
+            return True
+        for link in self.links:
+            if link.ground.next_due_s <= now:
+                self._enqueue(link, link.ground.due(now))
+                return True
+        return False
+
+    def _receive(self, link: GcsLink, data: bytes, now: float) -> None:
+        for msg in link.codec.feed(data):
+            sender = (msg.get_srcSystem(), msg.get_srcComponent())
+            if sender not in link.senders and sender != (OUR_SYSID, OUR_COMPID):
+                link.senders.add(sender)
+                self._event(now, "info", f"ground station {sender[0]}/{sender[1]} on {link.name}")
+            replies = link.ground.receive(msg, now)
+            for reply in replies:
+                self._send(link, reply)  # answers first, ahead of queued telemetry
+
+    def _broadcast(self, now: float) -> None:
+        """The vehicle's messages for every ground station; a STATUSTEXT (or an event's text) whole, in chunks."""
+        items = list(self.vehicle.outbox)
+        self.vehicle.outbox.clear()
+        for item in items:
+            if isinstance(item, tuple):
+                msgs = self._text(*item)
+            elif type(item).id == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
+                text = item.text if isinstance(item.text, str) else bytes(item.text).decode("ascii", "replace")
+                msgs = self._text(item.severity, text)
+            else:
+                msgs = [item]
+            for link in self.links:
+                self._enqueue(link, msgs)
+
+    def _text(self, severity: int, text: str) -> list:
+        chunks = statustext_chunks(text, severity, self._next_text_id)
+        if len(chunks) > 1:
+            self._next_text_id = self._next_text_id % 0xFFFF + 1
+        return chunks
+
+    def _enqueue(self, link: GcsLink, msgs: list) -> None:
+        q = link.queue
+        q.extend(msgs)
+        while len(q) > QUEUE_MAX:
+            q.popleft()
+            link.dropped_queue += 1
+
+    def _send(self, link: GcsLink, msg) -> None:
+        try:
+            link.transport.send(link.codec.encode(msg))
+        except LinkError as e:
+            link.send_errors += 1
+            if link.send_errors == 1:
+                self._event(self._clock(), "error", f"ground station {link.name}: {e}")
+
+    def serve_for(self, seconds: float) -> None:
+        """Serve the links alone for ``seconds`` (before and after a flight, when no loop runs)."""
+        end = self._clock() + seconds
+        while self._clock() < end:
+            if not self.work():
+                select.select(self._fds, (), (), max(0.0, min(end, self.wake()[1]) - self._clock()))
+
+    def close(self) -> None:
+        for link in self.links:
+            with contextlib.suppress(LinkError, OSError):
+                link.transport.close()
+
+    def summary(self) -> dict:
+        out = {}
+        for link in self.links:
+            c = link.codec.counters.as_dict()
+            entry = {k: c[k] for k in LINK_COUNTERS}
+            entry.update(link.ground.counters)
+            entry["senders"] = sorted(f"{s}/{k}" for s, k in link.senders)
+            entry["dropped_queue"] = link.dropped_queue
+            entry["send_errors"] = link.send_errors
+            for attr in ("clients_seen", "dropped_no_peer", "dropped_send"):
+                if hasattr(link.transport, attr):
+                    entry[attr] = getattr(link.transport, attr)
+            out[link.name] = entry
+        return out
