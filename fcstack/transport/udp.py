@@ -166,7 +166,7 @@ class UdpClientsTransport(UdpTransport):
         self.client_timeout_s = client_timeout_s
         self._clock = clock
         self._heard: dict[tuple, float] = {}  # address -> when last heard (monotonic s)
-        self.clients_seen = 0
+        self.clients_seen = 0  # clients heard that were not current: new ones, and old ones back after a silence
 
     @property
     def clients(self) -> list[tuple]:

@@ -103,7 +103,7 @@ def version_number(version: str) -> int:
     """``flight_sw_version`` of AUTOPILOT_VERSION: major, minor, patch, type (0: development) a byte each."""
     nums = []
     for part in version.split(".")[:3]:
-        digits = "".join(ch for ch in part if ch.isdigit())
+        digits = part[:len(part) - len(part.lstrip("0123456789"))]  # the leading digits: "3rc1" is 3
         nums.append(min(255, int(digits)) if digits else 0)
     nums += [0] * (3 - len(nums))
     return nums[0] << 24 | nums[1] << 16 | nums[2] << 8
