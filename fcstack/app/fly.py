@@ -38,7 +38,7 @@ from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.runtime.record import Recorder
 from fcstack.trajectory import make_reference
 from fcstack.transport import LinkClosed, LinkError, Transport, UdpTransport, open_gcs_link
-from fcstack.vehicle.geo import GeoOrigin, parse_origin
+from fcstack.vehicle.geo import GeoOrigin
 from fcstack.vehicle.groundlink import GroundLink
 from firmware_bridge.contract import BudgetError
 from firmware_bridge.serial_budget import serial_link_budget
@@ -126,11 +126,21 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
 
 
 def origin_from_text(text: str | None) -> GeoOrigin:
-    """``--origin LAT,LON,ALT`` (None: PX4 SITL's home); InputError naming the option."""
+    """``--origin LAT,LON,ALT`` (degrees, degrees, metres above sea level; None: PX4 SITL's home); InputError
+    naming the option and what is wrong."""
+    text = text if text is not None else DEFAULT_ORIGIN_TEXT
+    parts = text.split(",")
     try:
-        return parse_origin(text if text is not None else DEFAULT_ORIGIN_TEXT)
-    except ValueError as e:
-        raise InputError(f"--origin {e}") from None
+        lat, lon, alt = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"--origin {text!r}: expected LAT,LON,ALT, three numbers (degrees, degrees, metres)") from None
+    if not -90.0 < lat < 90.0:
+        raise InputError(f"--origin {text!r}: latitude {lat:g} must be within -90..90 degrees (poles excluded)")
+    if not -180.0 <= lon <= 180.0:
+        raise InputError(f"--origin {text!r}: longitude {lon:g} must be within -180..180 degrees")
+    if not -500.0 <= alt <= 10000.0:
+        raise InputError(f"--origin {text!r}: altitude {alt:g} m must be within -500..10000 m above sea level")
+    return GeoOrigin(lat, lon, alt)
 
 
 def open_gcs_links(endpoints, key_file: str | None) -> list[tuple[str, Transport, MavlinkSigning | None]]:

@@ -27,7 +27,8 @@ from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.transport import LinkError, Transport
 from fcstack.vehicle.geo import GeoOrigin
-from fcstack.vehicle.groundlink import OUR_COMPID, OUR_SYSID, GroundLink, severity_of, statustext_chunks
+from fcstack.vehicle.groundlink import OUR_COMPID, OUR_SYSID, GroundLink, severity_of
+from fcstack.vehicle.text import statustext
 
 NAV_STALE_S = 0.5  # no sample for this long: navigation shown unhealthy
 QUEUE_MAX = 512  # messages waiting to be sent on one link; beyond it the oldest telemetry is dropped, counted
@@ -188,22 +189,17 @@ class GroundStations:
                 self._send(link, reply)  # answers first, ahead of queued telemetry
 
     def _broadcast(self, now: float) -> None:
-        """The vehicle's messages for every ground station; a STATUSTEXT (or an event's text) whole, in chunks."""
+        """The vehicle's messages for every ground station; an event's text (severity, text) whole, in chunks
+        (the autopilot's STATUSTEXT come chunked already)."""
         items = list(self.vehicle.outbox)
         self.vehicle.outbox.clear()
         for item in items:
-            if isinstance(item, tuple):
-                msgs = self._text(*item)
-            elif type(item).id == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
-                text = item.text if isinstance(item.text, str) else bytes(item.text).decode("ascii", "replace")
-                msgs = self._text(item.severity, text)
-            else:
-                msgs = [item]
+            msgs = self._text(*item) if isinstance(item, tuple) else [item]
             for link in self.links:
                 self._enqueue(link, msgs)
 
     def _text(self, severity: int, text: str) -> list:
-        chunks = statustext_chunks(text, severity, self._next_text_id)
+        chunks = statustext(severity, text, self._next_text_id)
         if len(chunks) > 1:
             self._next_text_id = self._next_text_id % 0xFFFF + 1
         return chunks

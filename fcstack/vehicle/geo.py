@@ -1,7 +1,8 @@
-"""The flight's geodetic origin and local NED metres as latitude, longitude and altitude (for maps).
+"""The geodetic origin of the local NED frame and the conversions through it (local tangent plane).
 
-A local tangent plane on a spherical earth: over the few kilometres a companion flies, its error is
-centimetres, and every ground station converts the same way back.
+Missions and ground-station maps speak latitude, longitude and altitude; the controller flies NED
+metres from the origin. Over a vehicle's range (kilometres) the tangent plane on the WGS-84 ellipsoid's
+local radii is exact to centimetres.
 """
 
 from __future__ import annotations
@@ -11,47 +12,32 @@ from dataclasses import dataclass
 
 from fcstack.core.types import Vec3
 
-EARTH_RADIUS_M = 6371008.8  # mean radius (IUGG)
+_A_M = 6378137.0  # WGS-84
+_E2 = 6.69437999014e-3
 
 
 @dataclass(frozen=True, slots=True)
 class GeoOrigin:
-    """Where NED (0, 0, 0) is: WGS-84 latitude and longitude in degrees, altitude above mean sea level in metres."""
-
     lat_deg: float
     lon_deg: float
-    alt_m: float
+    alt_m: float  # AMSL
 
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.lat_deg) and -90.0 < self.lat_deg < 90.0):
-            raise ValueError(f"latitude {self.lat_deg} must be within -90..90 degrees (poles excluded)")
-        if not (math.isfinite(self.lon_deg) and -180.0 <= self.lon_deg <= 180.0):
-            raise ValueError(f"longitude {self.lon_deg} must be within -180..180 degrees")
-        if not (math.isfinite(self.alt_m) and -500.0 <= self.alt_m <= 10000.0):
-            raise ValueError(f"altitude {self.alt_m} m must be within -500..10000 m")
+    def _radii(self) -> tuple[float, float]:
+        s = math.sin(math.radians(self.lat_deg))
+        w = math.sqrt(1.0 - _E2 * s * s)
+        north = _A_M * (1.0 - _E2) / (w * w * w)  # meridian radius
+        east = _A_M / w * math.cos(math.radians(self.lat_deg))
+        return north, east
 
+    def ned_from_global(self, lat_deg: float, lon_deg: float, alt_m: float) -> Vec3:
+        """NED metres of a point at ``alt_m`` AMSL."""
+        rn, re = self._radii()
+        dlon = (lon_deg - self.lon_deg + 180.0) % 360.0 - 180.0
+        return (math.radians(lat_deg - self.lat_deg) * rn, math.radians(dlon) * re, self.alt_m - alt_m)
 
-def parse_origin(text: str) -> GeoOrigin:
-    """``LAT,LON,ALT`` (degrees, degrees, metres AMSL); ``ValueError`` with a one-line reason."""
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise ValueError(f"{text!r}: expected LAT,LON,ALT (degrees, degrees, metres above sea level)")
-    try:
-        lat, lon, alt = (float(p) for p in parts)
-    except ValueError:
-        raise ValueError(f"{text!r}: LAT,LON,ALT must be numbers") from None
-    return GeoOrigin(lat, lon, alt)
-
-
-def ned_to_geodetic(origin: GeoOrigin, pos_ned_m: Vec3) -> tuple[float, float, float]:
-    """(lat_deg, lon_deg, alt_m AMSL) of a point ``pos_ned_m`` metres from the origin."""
-    lat = origin.lat_deg + math.degrees(pos_ned_m[0] / EARTH_RADIUS_M)
-    lon = origin.lon_deg + math.degrees(pos_ned_m[1] / (EARTH_RADIUS_M * math.cos(math.radians(origin.lat_deg))))
-    return lat, lon, origin.alt_m - pos_ned_m[2]
-
-
-def geodetic_to_ned(origin: GeoOrigin, lat_deg: float, lon_deg: float, alt_m: float) -> Vec3:
-    """The inverse of ``ned_to_geodetic``."""
-    n = math.radians(lat_deg - origin.lat_deg) * EARTH_RADIUS_M
-    e = math.radians(lon_deg - origin.lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(origin.lat_deg))
-    return n, e, origin.alt_m - alt_m
+    def global_from_ned(self, pos_ned_m: Vec3) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_m AMSL) of a NED point."""
+        rn, re = self._radii()
+        lon = self.lon_deg + math.degrees(pos_ned_m[1] / re) if re > 0.0 else self.lon_deg
+        return (self.lat_deg + math.degrees(pos_ned_m[0] / rn), (lon + 180.0) % 360.0 - 180.0,
+                self.alt_m - pos_ned_m[2])

@@ -20,13 +20,10 @@ from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.vehicle.geo import ned_to_geodetic
-
 M = mavlink
 OUR_SYSID, OUR_COMPID = 1, 1  # MAV_COMP_ID_AUTOPILOT1: what MAVSDK's first_autopilot() and QGroundControl look for
 MAV_TYPE = M.MAV_TYPE_QUADROTOR
 MAV_AUTOPILOT = M.MAV_AUTOPILOT_GENERIC  # honest: not PX4, though its custom modes use PX4's layout
-STATUSTEXT_CHARS = 50
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -71,23 +68,6 @@ class Vehicle(Protocol):
 def severity_of(kind: str) -> int:
     """MAV_SEVERITY for an event kind of the flight log (error, warning, arm, disarm, info...)."""
     return _SEVERITY.get(kind, M.MAV_SEVERITY_INFO)
-
-
-def statustext_chunks(text: str, severity: int, chunk_id: int) -> list:
-    """``text`` whole, as STATUSTEXT messages: one with id 0 when it fits in 50 characters, else chunks
-    of 50 sharing ``chunk_id`` (1..65535) with ``chunk_seq`` from 0. The last chunk holds a NUL (a text
-    that fills its chunks exactly gets an empty last chunk), which is how a receiver knows it is complete."""
-    raw = text.encode("ascii", "replace")
-    if len(raw) <= STATUSTEXT_CHARS:
-        return [M.MAVLink_statustext_message(severity, raw, 0, 0)]
-    if not 1 <= chunk_id <= 0xFFFF:
-        raise ValueError(f"chunk id {chunk_id} must be 1..65535")
-    pieces = [raw[i:i + STATUSTEXT_CHARS] for i in range(0, len(raw), STATUSTEXT_CHARS)]
-    if len(pieces[-1]) == STATUSTEXT_CHARS:
-        pieces.append(b"")
-    if len(pieces) > 256:
-        raise ValueError(f"text of {len(raw)} characters needs more than 256 chunks")
-    return [M.MAVLink_statustext_message(severity, p, chunk_id, k) for k, p in enumerate(pieces)]
 
 
 def euler_from_quat(q) -> tuple[float, float, float]:
@@ -297,7 +277,7 @@ class GroundLink:
         n, o = s.nav, s.origin
         if n is None or o is None:
             return None
-        lat, lon, alt = ned_to_geodetic(o, n.pos_ned_m)
+        lat, lon, alt = o.global_from_ned(n.pos_ned_m)
         home_d = s.home_ned_m[2] if s.home_ned_m is not None else 0.0
         yaw = euler_from_quat(n.q_body_to_ned)[2]
         hdg = int(round(math.degrees(yaw) * 100.0)) % 36000
@@ -317,7 +297,7 @@ class GroundLink:
         o, home = s.origin, s.home_ned_m
         if o is None or home is None:
             return None
-        lat, lon, alt = ned_to_geodetic(o, home)
+        lat, lon, alt = o.global_from_ned(home)
         return M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
                                                *home, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0)
 

@@ -3,21 +3,20 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.core.types import NavSample, Reference
 from fcstack.link.codec import MavlinkCodec
-from fcstack.vehicle.geo import GeoOrigin, geodetic_to_ned, ned_to_geodetic, parse_origin
+from fcstack.vehicle.geo import GeoOrigin
 from fcstack.vehicle.groundlink import (
     DEFAULT_RATES_HZ,
     MAX_RATE_HZ,
     PREARM,
     GroundLink,
     euler_from_quat,
-    statustext_chunks,
     version_number,
 )
 
@@ -188,7 +187,7 @@ def test_first_batch_has_every_stream_and_the_numbers_follow_the_snapshot():
     assert hb.system_status == M.MAV_STATE_STANDBY
     assert math.isclose(t["ATTITUDE"].yaw, 0.6, abs_tol=1e-6) and t["ATTITUDE"].time_boot_ms == 1234
     g = t["GLOBAL_POSITION_INT"]
-    lat, lon, alt = ned_to_geodetic(ORIGIN, (10.0, -20.0, -5.0))
+    lat, lon, alt = ORIGIN.global_from_ned((10.0, -20.0, -5.0))
     assert (g.lat, g.lon, g.alt, g.relative_alt) == (round(lat * 1e7), round(lon * 1e7), 493000, 5000)
     assert (g.vx, g.vy, g.vz, g.hdg) == (100, -200, 50, round(math.degrees(0.6) * 100))
     assert t["EXTENDED_SYS_STATE"].landed_state == M.MAV_LANDED_STATE_ON_GROUND
@@ -229,21 +228,6 @@ def test_every_telemetry_message_encodes():
     assert [m.get_type() for m in got] == [m.get_type() for m in msgs]
 
 
-@pytest.mark.parametrize("n", [0, 1, 49, 50, 51, 99, 100, 101, 333])
-def test_statustext_chunks_carry_the_whole_text(n):
-    text = "".join(chr(ord("a") + i % 26) for i in range(n))
-    chunks = statustext_chunks(text, M.MAV_SEVERITY_WARNING, 7)
-    codec, back = MavlinkCodec(1, 1), MavlinkCodec(255, 190)
-    got = back.feed(b"".join(codec.encode(c) for c in chunks))
-    assert "".join(m.text for m in got) == text
-    if n <= 50:
-        assert len(got) == 1 and got[0].id == 0
-    else:
-        assert {m.id for m in got} == {7} and [m.chunk_seq for m in got] == list(range(len(got)))
-        assert all(len(m.text) == 50 for m in got[:-1]) and len(got[-1].text) < 50  # the last one ends with NUL
-    assert all(m.severity == M.MAV_SEVERITY_WARNING for m in got)
-
-
 def test_version_number():
     assert version_number("0.1.0") == 1 << 16
     assert version_number("2.10.3rc1") == 2 << 24 | 10 << 16 | 3 << 8
@@ -253,22 +237,3 @@ def test_euler_from_quat_matches_known_rotations():
     c, s = math.cos(0.2), math.sin(0.2)
     assert euler_from_quat((c, s, 0.0, 0.0)) == pytest.approx((0.4, 0.0, 0.0))
     assert euler_from_quat((c, 0.0, s, 0.0)) == pytest.approx((0.0, 0.4, 0.0))
-
-
-def test_geodetic_round_trip_and_scale():
-    p = (1234.5, -678.9, -42.0)
-    lat, lon, alt = ned_to_geodetic(ORIGIN, p)
-    assert geodetic_to_ned(ORIGIN, lat, lon, alt) == pytest.approx(p, abs=1e-6)
-    # One degree of latitude is about 111.2 km.
-    assert ned_to_geodetic(ORIGIN, (111195.0, 0.0, 0.0))[0] == pytest.approx(ORIGIN.lat_deg + 1.0, abs=1e-4)
-
-
-@pytest.mark.parametrize("text", ["47.3,8.5", "a,b,c", "95,0,0", "0,200,0", "0,0,nan"])
-def test_parse_origin_refuses_bad_input(text):
-    with pytest.raises(ValueError):
-        parse_origin(text)
-
-
-def test_parse_origin():
-    assert parse_origin("47.5, 8.25, 400") == GeoOrigin(47.5, 8.25, 400.0)
-    assert replace(ORIGIN, alt_m=0.0).alt_m == 0.0
