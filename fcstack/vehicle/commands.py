@@ -9,6 +9,7 @@ in COMMAND_INT as its frame says; NaN takes ``MIS_TAKEOFF_ALT``.
 from __future__ import annotations
 
 import math
+
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.vehicle.modes import Event, Mode, requested_event
