@@ -34,9 +34,16 @@ from fcstack.vehicle.modes import (
     next_mode,
 )
 from fcstack.vehicle.status import VehicleStatus
+from fcstack.vehicle.setpoint import MotionLimits, SetpointGenerator
 from fcstack.vehicle.text import statustext
 
 GeneratorFactory = Callable[[P.AutopilotSettings, float, Reference], object]
+
+
+def setpoint_generator(settings: P.AutopilotSettings, dt_s: float, start: Reference) -> SetpointGenerator:
+    """The jerk-limited generator with the settings' limits (the SP_* parameters)."""
+    return SetpointGenerator(MotionLimits(**settings.motion_limits()), dt_s, start)
+
 
 NAV_FRESH_S = 0.3  # a sample older than this is no navigation for the pre-arm check
 GROUND_SPEED_M_S = 0.3  # slower than this, near the ground's height, counts as on the ground
@@ -64,7 +71,8 @@ def _tilt_deg(q) -> float:
 class Autopilot:
     def __init__(self, vehicle: Vehicle, gains: Gains, settings: P.AutopilotSettings, control_hz: int,
                  origin: GeoOrigin | None, scripted: Callable[[float], Reference] | None = None,
-                 scripted_duration_s: float = 0.0, *, generator: GeneratorFactory, delays: Delays = Delays()):
+                 scripted_duration_s: float = 0.0, *, generator: GeneratorFactory = setpoint_generator,
+                 delays: Delays = Delays()):
         self.vehicle, self.gains, self.settings = vehicle, gains, settings
         self.control_hz, self.dt = control_hz, 1.0 / control_hz
         self.origin, self.scripted, self.scripted_duration_s = origin, scripted, scripted_duration_s

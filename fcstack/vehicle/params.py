@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from fcstack.core.params import Gains, LoopGains, Vehicle
 
 PARAM_ID_LEN = 16
+_MOTION_FIELDS = ("vel_xy_m_s", "vel_z_up_m_s", "vel_z_down_m_s", "acc_xy_m_s2", "acc_z_m_s2", "jerk_m_s3",
+                  "yaw_rate_rad_s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,19 +35,24 @@ class AutopilotSettings:
     fence_land_after_s: float = 5.0
     arm_tilt_max_deg: float = 10.0
     disarm_ground_s: float = 10.0  # armed on the ground without a takeoff this long -> disarm (0: never)
-    vel_xy_m_s: float = 3.0
-    vel_z_up_m_s: float = 1.5
-    vel_z_down_m_s: float = 1.0
-    acc_xy_m_s2: float = 2.0
-    acc_z_m_s2: float = 1.5
-    jerk_m_s3: float = 4.0
-    yaw_rate_rad_s: float = 0.8
+    vel_xy_m_s: float = 5.0  # the setpoint generator's limits: the vehicle file's [motion] (for_vehicle)
+    vel_z_up_m_s: float = 3.0
+    vel_z_down_m_s: float = 1.5
+    acc_xy_m_s2: float = 3.0
+    acc_z_m_s2: float = 2.0
+    jerk_m_s3: float = 8.0
+    yaw_rate_rad_s: float = 1.0
+
+    @classmethod
+    def for_vehicle(cls, vehicle: Vehicle, **overrides) -> AutopilotSettings:
+        """The defaults with the vehicle file's motion limits (its ``[motion]`` table)."""
+        m = vehicle.motion
+        motion = {} if m is None else {k: getattr(m, k) for k in _MOTION_FIELDS}
+        return cls(**{**motion, **overrides})
 
     def motion_limits(self) -> dict[str, float]:
         """The setpoint generator's limits (``MotionLimits`` fields)."""
-        return {"vel_xy_m_s": self.vel_xy_m_s, "vel_z_up_m_s": self.vel_z_up_m_s,
-                "vel_z_down_m_s": self.vel_z_down_m_s, "acc_xy_m_s2": self.acc_xy_m_s2,
-                "acc_z_m_s2": self.acc_z_m_s2, "jerk_m_s3": self.jerk_m_s3, "yaw_rate_rad_s": self.yaw_rate_rad_s}
+        return {k: getattr(self, k) for k in _MOTION_FIELDS}
 
 
 @dataclass(frozen=True, slots=True)
