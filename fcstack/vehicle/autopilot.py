@@ -402,7 +402,8 @@ class Autopilot:
     # --- missions -------------------------------------------------------------------------------------
 
     def start_mission(self, now_s: float, first: int | None = None) -> None:
-        self.mission.take_pending()
+        if self.mission.take_pending():
+            self._mi = 0
         if first is not None:
             self._mi = first
         if not 0 <= self._mi < len(self.mission.plan):
