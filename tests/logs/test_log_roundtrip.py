@@ -55,6 +55,7 @@ SAMPLES = {
                "q_body_to_ned": [1.0, 0.0, 0.0, 0.0], "omega_body_rad_s": [0.0, 0.0, 0.0],
                "rotor_rad_s": [492.5, 492.5, 492.5, 492.5]},
     "/link": {"rx_messages": 1200, "tx_messages": 600, "rejected": 0, "rtt_ms": 0.4},
+    "/gains": {"time_boot_ms": 8, "changes": {"ATT_I_WN_R": 5.5}, "reset": False, "gains_toml": "name = \"g\"\n"},
 }
 RAW = {"rx": [b"\xfd\x1c\x00\x00\x01\x01\x01\x1f\x00\x00" + bytes(30), b"\xfd\x09"], "tx": [bytes(range(40))]}
 
