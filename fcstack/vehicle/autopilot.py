@@ -485,7 +485,7 @@ class Autopilot:
         spec = P.BY_NAME.get(name)
         if spec is None:
             return self._param_refused(None, f"PARAM_SET {name!r}: no such parameter", "param_unknown")
-        value = float(msg.param_value)
+        value = P.float32(float(msg.param_value))  # what the wire carries, whoever sent it
         if msg.param_type != mavlink.MAV_PARAM_TYPE_REAL32:
             return self._param_refused(spec, f"PARAM_SET {name}: type {msg.param_type} refused: parameters are "
                                        "MAV_PARAM_TYPE_REAL32")
