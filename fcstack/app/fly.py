@@ -101,10 +101,10 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     except LinkError as e:
         raise InputError(str(e)) from None
     controller = TlcController(vehicle, gains, opts.rate_hz, "position", structure=opts.structure)
+    gcs = open_gcs_links(gcs_endpoints, opts.gcs_signing_key)
     realtime = apply_realtime(opts.realtime_priority, opts.cpu)
     if realtime:
         progress(f"real-time scheduling: {realtime}")
-    gcs = open_gcs_links(gcs_endpoints, opts.gcs_signing_key)
     try:
         link = open_transport(opts.connect)
     except InputError:

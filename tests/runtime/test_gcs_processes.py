@@ -1,0 +1,139 @@
+"""Ground stations against real ``fcstack sitl`` + ``fcstack fly`` processes, with pymavlink as a plain GCS.
+
+A udpin endpoint serves two clients at once; a signed link answers only signed frames and counts the
+unsigned and forged ones; a command while disarmed is answered, never ignored.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+from runtime_procs import Procs, free_udp_port
+
+from fcstack.app.fly import FlyOptions, run_fly
+from fcstack.core.errors import InputError
+
+pytestmark = pytest.mark.process
+
+os.environ.setdefault("MAVLINK20", "1")
+
+
+def gcs(conn: str, sysid: int = 255, compid: int = 190):
+    m = mavutil.mavlink_connection(conn, source_system=sysid, source_component=compid, dialect="common")
+    m.WIRE_PROTOCOL_VERSION = "2.0"
+    m.mav.WIRE_PROTOCOL_VERSION = "2.0"
+    return m
+
+
+def collect(m, until, timeout_s: float = 30.0, poke=None) -> list:
+    """Messages from ``m`` until ``until(msgs)`` holds; ``poke()`` is called every half second meanwhile."""
+    got: list = []
+    deadline = time.monotonic() + timeout_s
+    next_poke = 0.0
+    while time.monotonic() < deadline:
+        if poke is not None and time.monotonic() >= next_poke:
+            poke()
+            next_poke = time.monotonic() + 0.5
+        msg = m.recv_match(blocking=True, timeout=0.1)
+        if msg is not None and msg.get_type() != "BAD_DATA":
+            got.append(msg)
+            if until(got):
+                return got
+    raise AssertionError(f"not within {timeout_s:g} s; got {sorted({g.get_type() for g in got})}")
+
+
+def of(msgs, kind: str) -> list:
+    return [x for x in msgs if x.get_type() == kind]
+
+
+def request_version(m):
+    m.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                            0, 0, 0, 0, 0, 0)
+
+
+def test_udpin_serves_two_ground_stations_at_once(tmp_path):
+    port = free_udp_port()
+    with Procs() as ps:
+        _, board = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "5")
+        fly = ps.fly(board, "--trajectory", "hover", "--duration", "3", "--gcs", f"udpin:127.0.0.1:{port}")
+        fly.wait_line("ground station link udpin", 60)
+        a, b = gcs(f"udpout:127.0.0.1:{port}"), gcs(f"udpout:127.0.0.1:{port}", 245, 190)
+        try:
+            def hello(m):
+                return lambda: m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+            got_a = collect(a, lambda ms: of(ms, "HEARTBEAT") and of(ms, "ATTITUDE"), poke=hello(a))
+            got_b = collect(b, lambda ms: of(ms, "HEARTBEAT") and of(ms, "ATTITUDE"), poke=hello(b))
+            # b asks; the answer reaches b (and, relayed as mavlink-router does, a).
+            answers = collect(b, lambda ms: of(ms, "AUTOPILOT_VERSION"), poke=lambda: request_version(b))
+        finally:
+            a.close()
+            b.close()
+        rc, s = fly.finish(30)
+    assert rc == 0 and s["ok"], s["reason"]
+    for got in (got_a, got_b):
+        hb = of(got, "HEARTBEAT")[0]
+        assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
+        assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC)
+    acks = [x for x in of(answers, "COMMAND_ACK") if x.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
+    assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED and acks[0].target_system == 245
+    link = s["gcs"][f"udpin:127.0.0.1:{port}"]
+    assert link["clients_seen"] == 2 and set(link["senders"]) == {"255/190", "245/190"}
+    assert link["gcs_heartbeats"] >= 2
+
+
+@pytest.fixture
+def key_file(tmp_path):
+    path = tmp_path / "gcs.key"
+    path.write_bytes(os.urandom(32))
+    return path
+
+
+def test_signed_gcs_link_answers_only_signed_frames(tmp_path, key_file):
+    port = free_udp_port()
+    signed = gcs(f"udpin:127.0.0.1:{port}")
+    signed.setup_signing(key_file.read_bytes(), sign_outgoing=True)
+    forger = gcs(f"udpout:127.0.0.1:{free_udp_port()}")  # only its encoder is used
+    forger.setup_signing(os.urandom(32), sign_outgoing=True)
+    plain = gcs(f"udpout:127.0.0.1:{free_udp_port()}")
+    try:
+        with Procs() as ps:
+            _, board = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "5")
+            fly = ps.fly(board, "--trajectory", "hover", "--duration", "3", "--gcs", f"udpout:127.0.0.1:{port}",
+                         "--gcs-signing-key", str(key_file))
+            got = collect(signed, lambda ms: of(ms, "HEARTBEAT"))
+            assert all(x.get_msgbuf()[2] & mavlink.MAVLINK_IFLAG_SIGNED for x in got if x.get_type() != "BAD_DATA")
+            # From the link's own address (the vehicle answers it): an unsigned and a forged request first.
+            for enc in (plain, forger):
+                frame = enc.mav.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                    mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+                signed.write(frame.pack(enc.mav))
+            time.sleep(0.5)
+            early = collect(signed, lambda ms: len(ms) > 30)
+            got = collect(signed, lambda ms: of(ms, "AUTOPILOT_VERSION"), poke=lambda: request_version(signed))
+            rc, s = fly.finish(30)
+    finally:
+        for m in (signed, forger, plain):
+            m.close()
+    assert rc == 0 and s["ok"], s["reason"]
+    assert not of(early, "AUTOPILOT_VERSION")  # the unsigned and forged requests got nothing
+    link = s["gcs"][f"udpout:127.0.0.1:{port}"]
+    assert link["unsigned_rejected"] >= 1 and link["signature_failures"] >= 1
+    assert of(got, "COMMAND_ACK")[0].result == mavlink.MAV_RESULT_ACCEPTED
+
+
+@pytest.mark.parametrize("opts, message", [
+    (FlyOptions(gcs=("udpout:127.0.0.1:99999",)), "--gcs udpout:127.0.0.1:99999: port 99999 out of range"),
+    (FlyOptions(gcs=("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14550")), "given twice"),
+    (FlyOptions(origin="47.3,8.5"), "--origin '47.3,8.5': expected LAT,LON,ALT"),
+    (FlyOptions(origin="95,8.5,400"), "latitude 95 must be within"),
+    (FlyOptions(gcs_signing_key="/nonexistent/key"), "/nonexistent/key"),
+])
+def test_bad_ground_station_options_are_one_line_errors(opts, message):
+    with pytest.raises(InputError) as e:
+        run_fly(opts)
+    assert message in str(e.value) and "\n" not in str(e.value)
