@@ -2,7 +2,8 @@
 
 Controller step, MAVLink encode/decode per navigation sample and per command, sample-in to
 command-out latency over UDP loopback against a real SITL process, the lockstep real-time factor,
-real-time period jitter, and the cost of logging (the same flight with and without a log).
+real-time period jitter, the cost of logging (the same flight with and without a log), and the cost of a
+ground station (the same real-time flight with and without one attached at the default telemetry rates).
 """
 
 from __future__ import annotations
@@ -19,19 +20,21 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.app.bench_load import bench_lockstep_with_hog, bench_memory
-from fcstack.app.fly import fly
+from fcstack.app.fly import DEFAULT_ORIGIN_TEXT, fly, open_gcs_links, origin_from_text
 from fcstack.campaign.bench import bench_campaign
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.stats import percentile
-from fcstack.core.types import NavSample
+from fcstack.core.types import NavSample, Reference
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+from fcstack.runtime.gcs import FlightStatus
 from fcstack.runtime.record import Recorder
 from fcstack.sim.run import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
 from fcstack.transport import open_link
+from fcstack.vehicle.groundlink import GroundLink
 from sitl.world import World
 
 
@@ -159,8 +162,39 @@ def bench_log_step(n: int) -> dict:
             "samples": n}
 
 
-def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) -> dict:
-    """A real SITL process and the companion loop in this process, over UDP loopback."""
+# A ground station in a process of its own (a thread here would take the GIL from the loop it measures):
+# it hears every datagram from its port and answers with a GCS heartbeat each second, as QGroundControl does.
+_GCS_SCRIPT = r"""
+import socket, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+hb, end = bytes.fromhex(sys.argv[1]), time.monotonic() + float(sys.argv[2])
+s.settimeout(0.2)
+n, peer, next_hb = 0, None, 0.0
+while time.monotonic() < end:
+    try:
+        _, peer = s.recvfrom(65536)
+        n += 1
+    except socket.timeout:
+        pass
+    if peer is not None and time.monotonic() >= next_hb:
+        s.sendto(hb, peer)
+        next_hb = time.monotonic() + 1.0
+print(n, flush=True)
+"""
+
+
+def _gcs_process(duration_s: float) -> tuple[subprocess.Popen, int]:
+    heartbeat = MavlinkCodec(255, 190).heartbeat(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID)
+    proc = subprocess.Popen([sys.executable, "-c", _GCS_SCRIPT, heartbeat.hex(), str(duration_s)],
+                            stdout=subprocess.PIPE, text=True)
+    return proc, int(proc.stdout.readline())
+
+
+def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None, with_gcs: bool = False) -> dict:
+    """A real SITL process and the companion loop in this process, over UDP loopback; ``with_gcs``: a ground
+    station process attached on a udpout link at the default telemetry rates."""
     ready = Path(tempfile.mkdtemp()) / "ready"
     cmd = [sys.executable, "-m", "fcstack", "sitl", "--listen", "udpin:127.0.0.1:0", "--scenario", scenario,
            "--duration", str(duration_s), "--no-log", "--json", "--ready-file", str(ready), "--quiet"]
@@ -177,13 +211,21 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) 
         sc = load_scenario(scenario)
         ctrl = TlcController(vehicle, gains, sc.control_hz)
         connect = "udpout:" + ready.read_text().strip()
+        gcs = gcs_proc = None
+        if with_gcs:
+            gcs_proc, gcs_port = _gcs_process(duration_s + 30.0)
+            gcs = open_gcs_links((f"udpout:127.0.0.1:{gcs_port}",), None)
         link = open_link(connect)
         t_start = time.monotonic()
         out = fly(link, ctrl, make_reference(sc.trajectory), duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
                    "attitude_law": "quaternion", "trajectory": sc.trajectory.kind},
-                  connect=connect, lockstep=None, wait_s=20.0, log=str(log) if log else None, no_log=log is None)
+                  connect=connect, lockstep=None, wait_s=20.0, log=str(log) if log else None, no_log=log is None,
+                  gcs=gcs, origin=origin_from_text(DEFAULT_ORIGIN_TEXT) if gcs else None)
+        if gcs_proc is not None:
+            gcs_proc.kill()
+            gcs_proc.communicate(timeout=10)
         # Wall time of the flight itself: from the arm to the end, not the start-up before it.
         ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
         out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
@@ -210,7 +252,12 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
             path = Path(tmp) / f"bench-{k}.mcap"
             logged.append(_flight(True, "case-b", duration_s, path))
             sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
-        rt_plain = _flight(False, "hover", rt_duration_s, None)
+        # Without and with a ground station, alternated so load changes hit both alike.
+        rt_plains, rt_gcss = [], []
+        for _ in range(pairs if pairs < 3 else 2):
+            rt_plains.append(_flight(False, "hover", rt_duration_s, None))
+            rt_gcss.append(_flight(False, "hover", rt_duration_s, None, with_gcs=True))
+        rt_plain, rt_gcs = rt_plains[0], rt_gcss[0]
         rt_logged = _flight(False, "hover", rt_duration_s, Path(tmp) / "bench-rt.mcap")
     factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
     factor_log = [f["sim_time_s"] / f["wall_s"] for f in logged]
@@ -235,11 +282,54 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
         "real_time_latency_p99_us": {"without": round(rt_p99, 1), "with": round(rt_p99_log, 1)},
         "real_time_latency_p99_ratio": round(rt_p99_log / rt_p99, 3),
     }
+    gcs_link = next(iter(rt_gcs["gcs"].values()))
+    p99_plain = _median([f["latency_us"]["p99"] for f in rt_plains])
+    p99_gcs = _median([f["latency_us"]["p99"] for f in rt_gcss])
+    res["ground_station_overhead"] = {
+        "real_time_latency_p99_us": {"without": round(p99_plain, 1), "with": round(p99_gcs, 1),
+                                     "pairs": [[round(a["latency_us"]["p99"], 1), round(b["latency_us"]["p99"], 1)]
+                                               for a, b in zip(rt_plains, rt_gcss)]},
+        "real_time_latency_p99_ratio": round(p99_gcs / p99_plain, 3),
+        "real_time_latency_p50_us": {"without": round(_median([f["latency_us"]["p50"] for f in rt_plains]), 1),
+                                     "with": round(_median([f["latency_us"]["p50"] for f in rt_gcss]), 1)},
+        "telemetry_messages_per_s": round(gcs_link["frames_sent"] / max(1e-9, rt_gcs["sim_time_s"]), 1),
+        "gcs_heartbeats_heard": gcs_link["gcs_heartbeats"], "ok": all(f["ok"] for f in rt_gcss),
+    }
     res["real_time"] = {"sim_s": rt_plain["sim_time_s"], "latency_us": rt_plain["latency_us"],
                         "period_jitter_us": rt_plain.get("period_jitter_us"), "ok": rt_plain["ok"]}
     res["real_time_logged"] = {"sim_s": rt_logged["sim_time_s"], "latency_us": rt_logged["latency_us"],
                                "period_jitter_us": rt_logged.get("period_jitter_us"), "ok": rt_logged["ok"]}
     return res
+
+
+def bench_gcs_work(seconds: float) -> dict:
+    """What serving one ground station at the default rates costs the loop's thread, in CPU time: each
+    piece is one telemetry message built and encoded, the longest an arriving sample can wait for it.
+    A figure that holds on a loaded machine, unlike the flight ratios of ``bench_loop``."""
+    nav = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
+    status = FlightStatus(armed=True, custom_mode=0, base_mode=mavlink.MAV_MODE_FLAG_SAFETY_ARMED, landed_state=2,
+                          nav=nav, nav_ok=True, board_ok=True, reference=Reference((1.0, -2.0, -10.0)),
+                          origin=origin_from_text(DEFAULT_ORIGIN_TEXT), home_ned_m=(0.0, 0.0, 0.0),
+                          rotor_rad_s=(400.0, 400.0, 400.0, 400.0))
+    ground = GroundLink(None, lambda: status, 0.0, capabilities=0)
+    codec = MavlinkCodec(1, 1)
+    clock = time.thread_time_ns
+    pieces, total, n = [], 0, 0
+    steps = int(seconds * 250)
+    for k in range(steps):  # the idle time of each 250 Hz period
+        t0 = clock()
+        msgs = ground.due(k / 250.0)
+        built = clock()
+        total += built - t0
+        for m in msgs:
+            t1 = clock()
+            codec.encode(m)
+            t2 = clock()
+            pieces.append(t2 - t1)
+            total += t2 - t1
+        n += len(msgs)
+    return {"messages_per_s": round(n / seconds, 1), "cpu_us_per_s": round(total / seconds / 1000.0, 1),
+            "share_of_one_core": round(total / seconds / 1e9, 5), "encode_piece": _stats_us(pieces)}
 
 
 def bench_in_process(duration_s: float) -> dict:
@@ -265,6 +355,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
+    out["gcs_cost"] = bench_gcs_work(10.0 if quick else 60.0)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
     out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 20.0, 1 if quick else 3))
     out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
@@ -279,6 +370,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
         "logging_overhead<=10%_of_period": out["logging_overhead"]["fraction_of_250hz_period_p50"] <= 0.10,
         "lockstep_factor_with_log>=95%": out["logging_overhead"]["real_time_factor_ratio"] >= 0.95,
         "real_time_latency_p99_with_log<=105%": out["logging_overhead"]["real_time_latency_p99_ratio"] <= 1.05,
+        "real_time_latency_p99_with_gcs<=110%": out["ground_station_overhead"]["real_time_latency_p99_ratio"] <= 1.10,
         "log_bytes_per_flight_minute<=4MB": out["lockstep_logged"]["log_bytes_per_flight_minute"] <= 4_000_000,
         "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
         "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
