@@ -14,9 +14,21 @@ from typing import Any
 from fcstack.config.errors import ConfigError
 from fcstack.config.files import read_input_file
 from fcstack.config.table import Table, dump_toml, merged, read_toml
-from fcstack.core.params import Gains, LoopGains, NavLimits, Noise, Pulse, Scenario, Trajectory, Vehicle
+from fcstack.core.params import (
+    Gains,
+    Ground,
+    GroundContact,
+    LoopGains,
+    MotionLimits,
+    NavLimits,
+    Noise,
+    Pulse,
+    Scenario,
+    Trajectory,
+    Vehicle,
+)
 
-SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle")
+SCENARIO_NAMES = ("hover", "case-a", "case-b", "case-b-clean", "case-b-noise", "circle", "ground")
 GAINS_NAMES = {"paper": "gains.toml", "tracking": "gains-tracking.toml"}  # built-in gain sets by name
 TRAJECTORY_KINDS = ("hover", "spiral", "pitch-sine", "waypoints", "csv")
 CSV_MAX_BYTES = 16 << 20
@@ -30,6 +42,13 @@ VEHICLE_BOUNDS = {"mass_kg": (1e-3, 1e4), "gravity_m_s2": (0.1, 100.0), "jxx": (
                   "diagonal_m": (1e-3, 100.0), "rotor_inertia_kg_m2": (0.0, 1.0), "omega_max_rad_s": (1.0, 1e5),
                   "motor_zeta": (1e-3, 100.0), "motor_wn_rad_s": (0.1, 1e5), "cdv": (0.0, 1e3)}
 DELAY_BOUNDS_S = (0.0, 60.0)
+# Bounds of the motion limits (the vehicle file's [motion] table), by field name: also what a parameter set
+# from a ground station is checked against.
+MOTION_BOUNDS = {"vel_xy_m_s": (0.01, 100.0), "vel_z_up_m_s": (0.01, 50.0), "vel_z_down_m_s": (0.01, 50.0),
+                 "acc_xy_m_s2": (0.01, 100.0), "acc_z_m_s2": (0.01, 100.0), "jerk_m_s3": (0.01, 1e4),
+                 "yaw_rate_rad_s": (0.01, 20.0), "yaw_acc_rad_s2": (0.01, 200.0), "yaw_jerk_rad_s3": (0.01, 1e4)}
+_MOTION_OPTIONAL = ("yaw_acc_rad_s2", "yaw_jerk_rad_s3")  # None: they scale with the horizontal limits
+FRICTION_BOUNDS = (0.0, 5.0)
 NOISE_BOUNDS = {"horizontal_m": (0.0, 1e4), "vertical_m": (0.0, 1e4), "velocity_m_s": (0.0, 1e3),
                 "roll_pitch_rad": (0.0, 10.0), "yaw_rad": (0.0, 10.0), "rate_rad_s": (0.0, 100.0),
                 "position_tau_s": (0.0, 1e6), "velocity_tau_s": (0.0, 1e6), "attitude_tau_s": (0.0, 1e6),
@@ -42,6 +61,7 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
     top = Table(data, "", label)
     inertia, rotor, drag = top.table("inertia_kg_m2"), top.table("rotor"), top.table("drag")
     nav, nav_d = top.table("navigation_limits", optional=True), NavLimits()
+    motion, contact = _with_builtin_defaults(top, "motion"), _with_builtin_defaults(top, "ground_contact")
     v = Vehicle(
         name=top.string("name", "vehicle"),
         mass_kg=top.number("mass_kg", positive=True, within=VEHICLE_BOUNDS["mass_kg"]),
@@ -61,15 +81,25 @@ def load_vehicle(path: str | Path | None = None, *, text: str | None = None, lab
         nav_limits=NavLimits(position_m=nav.number("position_m", nav_d.position_m, positive=True, within=(1.0, 1e7)),
                              velocity_m_s=nav.number("velocity_m_s", nav_d.velocity_m_s, positive=True, within=(0.1, 1e4)),
                              rate_rad_s=nav.number("rate_rad_s", nav_d.rate_rad_s, positive=True, within=(0.1, 1e4))),
+        motion=MotionLimits(**{k: motion.number(k, positive=True, within=b) for k, b in MOTION_BOUNDS.items()
+                               if k in motion.data or k not in _MOTION_OPTIONAL}),
+        contact=GroundContact(friction_coeff=contact.number("friction_coeff", nonneg=True, within=FRICTION_BOUNDS)),
         source_text=text,
     )
-    for t in (inertia, rotor, drag, nav, top):
+    for t in (inertia, rotor, drag, nav, motion, contact, top):
         t.done()
     if v.jxz * v.jxz >= v.jxx * v.jzz:
         raise ConfigError(f"{label}: inertia_kg_m2: jxz^2 must be < jxx jzz (positive definite)")
     if v.hover_omega_rad_s >= v.omega_max_rad_s:
         raise ConfigError(f"{label}: rotor.omega_max_rad_s: {v.omega_max_rad_s:g} cannot hover this mass")
     return v
+
+
+def _with_builtin_defaults(top: Table, key: str) -> Table:
+    """The file's optional table ``key`` over the built-in vehicle file's: the defaults live there, once."""
+    builtin = read_toml(None, "vehicle.toml")[0][key]
+    own = top.table(key, optional=True)
+    return Table(merged(builtin, own.data), own.where, own.path)
 
 
 def _loop(t: Table, key: str) -> LoopGains:
@@ -250,6 +280,8 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     init = top.table("initial", optional=True)
     delays = top.table("delays_s", optional=True)
     noise_t = top.table("noise", optional=True)
+    ground_t = top.table("ground", optional=True) if "ground" in data else None
+    origin_t = top.table("origin", optional=True) if "origin" in data else None
     control_hz = rates.integer("control_hz", 250, positive=True, within=(1, 1000))
     physics_hz = rates.integer("physics_hz", 1000, positive=True, within=(1, 100_000))
     if physics_hz % control_hz:
@@ -290,7 +322,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     sc = Scenario(
         name=top.string("name", Path(label).stem),
         description=top.string("description", ""),
-        duration_s=top.number("duration_s", positive=True, within=(1e-3, 1e6)),
+        duration_s=_duration(top),
         mode=mode,
         trajectory=parse_trajectory(top.table("trajectory"), None if label.startswith("<") else Path(label).parent),
         control_hz=control_hz,
@@ -307,14 +339,31 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         pulses=tuple(pulses),
         noise=noise,
         structure=top.get("structure", None),
+        ground=None if ground_t is None else Ground(ground_t.number("z_ned_m", 0.0, within=(-1e4, 1e4))),
+        geodetic_origin=None if origin_t is None else (
+            origin_t.number("lat_deg", within=(-90.0, 90.0)), origin_t.number("lon_deg", within=(-180.0, 180.0)),
+            origin_t.number("alt_m", within=(-1000.0, 1e4))),
         source_text=text,
     )
+    if sc.ground is not None and sc.init_pos_ned_m[2] > sc.ground.z_ned_m:
+        raise init.err("pos_ned_m", f"starts below the ground (z {sc.init_pos_ned_m[2]:g} m > "
+                                    f"ground.z_ned_m {sc.ground.z_ned_m:g} m)")
+    if sc.endless and sc.ground is None:
+        raise top.err("duration_s", "inf (no end) needs a [ground]: an airborne run without one never lands")
     if sc.structure not in (None, "improved", "traditional"):
         raise top.err("structure", "must be improved or traditional")
     if mode == "attitude" and sc.trajectory.kind != "pitch-sine":
         raise top.err("trajectory", "attitude mode needs kind = \"pitch-sine\"")
     if mode == "position" and sc.trajectory.kind == "pitch-sine":
         raise top.err("trajectory", "pitch-sine is an attitude trajectory: set mode = \"attitude\"")
-    for t in (rates, init, delays, noise_t, top):
-        t.done()
+    for t in (rates, init, delays, noise_t, ground_t, origin_t, top):
+        if t is not None:
+            t.done()
     return sc
+
+
+def _duration(top: Table) -> float:
+    """``duration_s``: seconds, or ``inf`` for a run that goes on until it is interrupted."""
+    if top.get("duration_s", None) == math.inf:
+        return math.inf
+    return top.number("duration_s", positive=True, within=(1e-3, 1e6))

@@ -25,6 +25,42 @@ DEFAULT_NAV_LIMITS = NavLimits()
 
 
 @dataclass(frozen=True, slots=True)
+class MotionLimits:
+    """Limits of the references the vehicle is asked to follow (the setpoint generator's): horizontal
+    speed, acceleration and jerk are bounds on the norm in the north-east plane; up and down are NED -z
+    and +z. The defaults are the built-in vehicle file's ``[motion]`` table. Yaw acceleration and jerk
+    left None scale with the horizontal ones: the yaw rate is reached as fast as the horizontal speed."""
+
+    vel_xy_m_s: float
+    vel_z_up_m_s: float
+    vel_z_down_m_s: float
+    acc_xy_m_s2: float
+    acc_z_m_s2: float
+    jerk_m_s3: float
+    yaw_rate_rad_s: float
+    yaw_acc_rad_s2: float | None = None
+    yaw_jerk_rad_s3: float | None = None
+
+    @property
+    def yaw_acc(self) -> float:
+        a = self.yaw_acc_rad_s2
+        return a if a is not None else self.yaw_rate_rad_s * self.acc_xy_m_s2 / self.vel_xy_m_s
+
+    @property
+    def yaw_jerk(self) -> float:
+        j = self.yaw_jerk_rad_s3
+        return j if j is not None else self.yaw_acc * self.jerk_m_s3 / self.acc_xy_m_s2
+
+
+@dataclass(frozen=True, slots=True)
+class GroundContact:
+    """How the vehicle's landing gear meets the ground (the built-in vehicle file's ``[ground_contact]``):
+    one Coulomb coefficient for sticking and sliding."""
+
+    friction_coeff: float
+
+
+@dataclass(frozen=True, slots=True)
 class Vehicle:
     name: str
     mass_kg: float
@@ -42,6 +78,8 @@ class Vehicle:
     motor_wn_rad_s: float
     cdv: float  # N s^2/m^2
     nav_limits: NavLimits = DEFAULT_NAV_LIMITS
+    motion: MotionLimits | None = None  # the loader always sets both
+    contact: GroundContact | None = None
     source_text: str = field(default="", repr=False, compare=False)
 
     @property
@@ -124,6 +162,13 @@ class Trajectory:
 
 
 @dataclass(frozen=True, slots=True)
+class Ground:
+    """A flat ground under the vehicle: the SITL's plant gets contact with it."""
+
+    z_ned_m: float = 0.0  # NED z of the ground (0: at the origin; -h: h metres above it)
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     name: str
     description: str
@@ -144,7 +189,14 @@ class Scenario:
     pulses: tuple[Pulse, ...]
     noise: Noise
     structure: str | None
+    ground: Ground | None = None  # None: airborne, no ground (the paper's cases)
+    geodetic_origin: tuple[float, float, float] | None = None  # (lat_deg, lon_deg, alt_m AMSL) of NED 0
     source_text: str = field(default="", repr=False, compare=False)
+
+    @property
+    def endless(self) -> bool:
+        """No end time: the run goes on until it is interrupted."""
+        return math.isinf(self.duration_s)
 
     @property
     def control_period_s(self) -> float:
