@@ -11,13 +11,11 @@ companion's clock (ground-station timing), ``t_s`` the flight's time (control st
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.config import gains_toml
 from fcstack.control.analysis import Delays, stability_problem
 from fcstack.core.params import Gains, Vehicle
 from fcstack.core.types import NavSample, Reference, Vec3
@@ -36,9 +34,16 @@ from fcstack.vehicle.modes import (
     next_mode,
 )
 from fcstack.vehicle.status import VehicleStatus
+from fcstack.vehicle.setpoint import MotionLimits, SetpointGenerator
 from fcstack.vehicle.text import statustext
 
 GeneratorFactory = Callable[[P.AutopilotSettings, float, Reference], object]
+
+
+def setpoint_generator(settings: P.AutopilotSettings, dt_s: float, start: Reference) -> SetpointGenerator:
+    """The jerk-limited generator with the settings' limits (the SP_* parameters)."""
+    return SetpointGenerator(MotionLimits(**settings.motion_limits()), dt_s, start)
+
 
 NAV_FRESH_S = 0.3  # a sample older than this is no navigation for the pre-arm check
 GROUND_SPEED_M_S = 0.3  # slower than this, near the ground's height, counts as on the ground
@@ -66,7 +71,8 @@ def _tilt_deg(q) -> float:
 class Autopilot:
     def __init__(self, vehicle: Vehicle, gains: Gains, settings: P.AutopilotSettings, control_hz: int,
                  origin: GeoOrigin | None, scripted: Callable[[float], Reference] | None = None,
-                 scripted_duration_s: float = 0.0, *, generator: GeneratorFactory, delays: Delays = Delays()):
+                 scripted_duration_s: float = 0.0, *, generator: GeneratorFactory = setpoint_generator,
+                 delays: Delays = Delays()):
         self.vehicle, self.gains, self.settings = vehicle, gains, settings
         self.control_hz, self.dt = control_hz, 1.0 / control_hz
         self.origin, self.scripted, self.scripted_duration_s = origin, scripted, scripted_duration_s
@@ -396,7 +402,8 @@ class Autopilot:
     # --- missions -------------------------------------------------------------------------------------
 
     def start_mission(self, now_s: float, first: int | None = None) -> None:
-        self.mission.take_pending()
+        if self.mission.take_pending():
+            self._mi = 0
         if first is not None:
             self._mi = first
         if not 0 <= self._mi < len(self.mission.plan):
@@ -493,7 +500,6 @@ class Autopilot:
             problem = stability_problem(self.vehicle, gains, self.delays, self.control_hz)
             if problem:
                 return self._param_refused(spec, f"PARAM_SET {name} = {value:g} refused: {problem}")
-            gains = _with_text(gains)
             self.pending_gains = gains
             self.param_changes[name] = value
         self.gains, self.settings = gains, settings
@@ -611,7 +617,3 @@ _MISSION_IDS = frozenset((
     mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mavlink.MAVLINK_MSG_ID_MISSION_REQUEST, mavlink.MAVLINK_MSG_ID_MISSION_ACK,
 ))
 
-
-def _with_text(g: Gains) -> Gains:
-    """``g`` carrying its own TOML text, as a loaded set does (logs attach it; ``fly --gains`` reads it)."""
-    return dataclasses.replace(g, source_text=gains_toml(g))
