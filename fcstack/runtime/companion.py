@@ -56,6 +56,7 @@ STATUSTEXT_KEPT = 20
 # (s per s) to follow clock drift, and a stamp may lead it by the slack before it is refused as "future".
 CLOCK_DRIFT_ALLOWANCE = 1e-3
 STAMP_SLACK_MS = 10
+IDLE_RAD_S = (0.0, 0.0, 0.0, 0.0)  # rotors while armed on the ground, before the takeoff
 BOARD_HEARTBEAT_LOST_S = 3.0  # the board's heartbeat is 1 Hz: three missed is a board the pre-arm check refuses
 
 
@@ -367,6 +368,9 @@ class Companion:
                 self._begin_disarm(now_s, 0, "disarmed by the autopilot")
                 return
             ref = ap.reference(s, t, now_s)
+            if ap.mode is Mode.GROUND:  # armed on the ground: rotors idle until the takeoff, no controller step
+                self._send(s.time_boot_ms, IDLE_RAD_S)
+                return
         cmd = self.controller.step(s, ref, t)
         st = self.stats
         st.samples += 1
@@ -383,15 +387,18 @@ class Companion:
             if st.commands_suppressed == 1:
                 self._event(now_s, "error", f"controller output {cmd} out of range: not sent")
             return
-        out = self.codec.actuator_output_status(s.time_boot_ms, cmd)
-        self.outbox.append(out)
-        self.last_answer, self.last_answer_ms = out, s.time_boot_ms
-        st.commands_sent += 1
-        self.answered = True
+        self._send(s.time_boot_ms, cmd)
         if t >= self.duration_s - 1e-9 and (ap is None or ap.mode is Mode.SCRIPTED):
             if ap is not None:
                 ap.scripted_done(now_s)
             self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
+
+    def _send(self, stamp_ms: int, cmd) -> None:
+        out = self.codec.actuator_output_status(stamp_ms, cmd)
+        self.outbox.append(out)
+        self.last_answer, self.last_answer_ms = out, stamp_ms
+        self.stats.commands_sent += 1
+        self.answered = True
 
     def _apply_gains(self, stamp_ms: int, now_s: float, reset: bool) -> None:
         """Gain changes the autopilot accepted, before the step of the sample stamped ``stamp_ms`` (and
