@@ -212,3 +212,12 @@ def param_id(raw) -> str:
     return raw.split("\x00", 1)[0]
 
 
+
+
+def markdown_table(gains: Gains, settings: AutopilotSettings, vehicle: Vehicle) -> list[str]:
+    """The parameter table as Markdown lines (the README's), with the values of these gains and settings."""
+    lines = ["| Parameter | Default | Range | Unit | Meaning |", "|---|---|---|---|---|"]
+    for p in PARAMS:
+        rng = "read-only" if p.read_only else f"{p.lo:g} .. {p.hi:g}"
+        lines.append(f"| `{p.name}` | {value_of(p, gains, settings, vehicle):g} | {rng} | {p.unit} | {p.doc} |")
+    return lines
