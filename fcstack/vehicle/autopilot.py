@@ -33,10 +33,11 @@ from fcstack.vehicle.modes import (
     base_mode,
     next_mode,
 )
-from fcstack.vehicle.status import VehicleStatus
 from fcstack.vehicle.setpoint import MotionLimits, SetpointGenerator
+from fcstack.vehicle.status import VehicleStatus
 from fcstack.vehicle.text import statustext
 
+NO_DELAYS = Delays()  # sensor delays for the stability check of a gain change
 GeneratorFactory = Callable[[P.AutopilotSettings, float, Reference], object]
 
 
@@ -72,7 +73,7 @@ class Autopilot:
     def __init__(self, vehicle: Vehicle, gains: Gains, settings: P.AutopilotSettings, control_hz: int,
                  origin: GeoOrigin | None, scripted: Callable[[float], Reference] | None = None,
                  scripted_duration_s: float = 0.0, *, generator: GeneratorFactory = setpoint_generator,
-                 delays: Delays = Delays()):
+                 delays: Delays = NO_DELAYS):
         self.vehicle, self.gains, self.settings = vehicle, gains, settings
         self.control_hz, self.dt = control_hz, 1.0 / control_hz
         self.origin, self.scripted, self.scripted_duration_s = origin, scripted, scripted_duration_s

@@ -3,7 +3,7 @@
 A refusal is DENIED (not allowed now: the reason is a STATUSTEXT) or TEMPORARILY_REJECTED (retry
 later: no navigation yet, no offboard setpoints yet), counted; a command not known is UNSUPPORTED.
 NAV_TAKEOFF's altitude (param7) is above home in COMMAND_LONG, as ArduPilot and MAVProxy send it, and
-in COMMAND_INT as its frame says; NaN takes ``MIS_TAKEOFF_ALT``.
+in COMMAND_INT as its frame says; NaN or 0 takes ``MIS_TAKEOFF_ALT``.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def _takeoff(ap, p, frame, now_s: float) -> int:
     if not ap.can(Event.TAKEOFF):
         return _refuse(ap, DENIED, f"takeoff refused in {ap.mode.value}")
     alt = p[6]
-    if math.isnan(alt):
+    if math.isnan(alt) or alt == 0.0:  # not given (a takeoff to the ground is no takeoff)
         alt = ap.settings.takeoff_alt_m
     elif frame in (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT):
         if ap.origin is None:

@@ -120,7 +120,7 @@ def test_hold_from_the_mode_command_and_land_touchdown_disarms():
     assert ap.mode is Mode.LAND
     # the vehicle follows the descent to the ground at z = 0 and stops there
     z = ap.ref.pos_ned_m[2]
-    for k in range(int(20 / ap.dt)):
+    for _ in range(int(20 / ap.dt)):
         ref = ap.reference(nav_at((0.0, 0.0, min(z, 0.0)), (0.0, 0.0, 0.5 if z < 0.0 else 0.0)), t, now)
         z, t, now = ref.pos_ned_m[2], t + ap.dt, now + ap.dt
         if ap.mode is Mode.DISARMED:

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.config import load_gains, load_vehicle
-from fcstack.core.types import NavSample, Reference
+from fcstack.core.types import NavSample
 from fcstack.vehicle.autopilot import Autopilot
 from fcstack.vehicle.geo import GeoOrigin
 from fcstack.vehicle.params import AutopilotSettings
