@@ -6,6 +6,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from runtime_rig import Rig
 
 from fcstack.app.logs import final_gains
+from fcstack.cli import main
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.replay import replay
 from fcstack.runtime.companion import Companion, FlightState
@@ -95,6 +96,10 @@ def test_log_gains_writes_the_final_set_that_fly_gains_accepts(tmp_path):
     assert g.attitude_inner.wn_rad_s == (6.0, 4.8, 4.8)
     assert g.position_inner.wn_rad_s == (0.2, 0.2, 0.30000001192092896)
     assert g.position_outer == load_gains().position_outer
+    # the command line: written once, never overwritten
+    assert main(["log", "gains", str(tmp_path / "f.mcap"), "-o", str(tmp_path / "cli.toml")]) == 0
+    assert load_gains(str(tmp_path / "cli.toml")) == g
+    assert main(["log", "gains", str(tmp_path / "f.mcap"), "-o", str(tmp_path / "cli.toml")]) == 2
 
 
 def test_an_operator_flight_waits_idle_then_arms_when_the_autopilot_does():
