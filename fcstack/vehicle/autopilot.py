@@ -609,7 +609,11 @@ class Autopilot:
 
     @property
     def airborne(self) -> bool:
-        return self.mode in AIRBORNE_MODES and not self.on_ground()
+        """In a flying mode and not known to stand: ground contact, or a touchdown being confirmed. A vehicle
+        at rest in the air looks, to navigation, like one on the ground: only these tell them apart."""
+        if self.mode not in AIRBORNE_MODES:
+            return False
+        return not (self.contact or (self.mode is Mode.LAND and self._touch_since is not None))
 
 
 _MISSION_IDS = frozenset((

@@ -89,7 +89,7 @@ def _takeoff(ap, p, frame, now_s: float) -> int:
 def _land(ap, p, frame, now_s: float) -> int:
     if ap.mode is Mode.DISARMED:
         return _refuse(ap, DENIED, "land refused: disarmed")
-    if ap.mode is Mode.LAND:
+    if ap.mode in (Mode.LAND, Mode.GROUND):  # landing already, or on the ground
         return ACCEPTED
     ap.change(Event.LAND, now_s, "landing")
     return ACCEPTED

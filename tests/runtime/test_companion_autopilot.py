@@ -119,3 +119,38 @@ def test_an_operator_flight_waits_idle_then_arms_when_the_autopilot_does():
     assert rig.comp.state is FlightState.IDLE and not rig.comp.done  # idle again, for the next arm
     s = rig.comp.summary()
     assert s["ok"] and s["vehicle"]["flights"] == 1
+
+
+def test_a_ground_station_takes_over_a_scripted_flight_smoothly_and_ends_it():
+    """Case B's spiral, taken over at 1 s with DO_SET_MODE HOLD: the reference goes on from the scripted one
+    without a step, the flight outlives the script's 2 s, and a forced disarm ends it."""
+    cmds = {1000: mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 4, 3, 0, 0, 0, 0),
+            3000: mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0,
+                                                       0, 0, 0),
+            3500: mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0,
+                                                       0, 0, 0, 0)}
+    results, refs = {}, []
+
+    def gcs(datagram, rig):
+        stamp = rig.sample_stamp(datagram)
+        if stamp in cmds:
+            results[stamp] = ap.handle(cmds.pop(stamp), GCS, rig.t)[0].result
+        if stamp is not None and ap.ref is not None:
+            refs.append((stamp, ap.mode, ap.ref))
+        return (datagram,)
+
+    rig = Rig(lockstep=True, scenario="case-b", duration_s=DURATION_S, board_duration_s=10.0, to_companion=gcs)
+    ap = with_autopilot(rig, scripted=True)
+    rig.run(20.0)
+    assert results == {1000: mavlink.MAV_RESULT_ACCEPTED, 3000: mavlink.MAV_RESULT_DENIED,
+                       3500: mavlink.MAV_RESULT_ACCEPTED}
+    s = rig.comp.summary()
+    assert s["ok"] and s["reason"] == "disarmed by the autopilot"
+    assert s["vehicle"]["refused"] == {"command_denied": 1}
+    k = next(i for i, (_, mode, _) in enumerate(refs) if mode is Mode.HOLD)
+    before, after = refs[k - 1][2], refs[k][2]
+    dt = 1.0 / 250
+    # one step apart: position moves by about v dt, velocity by at most the acceleration limit times dt
+    assert all(abs(after.pos_ned_m[i] - before.pos_ned_m[i] - before.vel_ned_m_s[i] * dt) < 1e-3 for i in range(3))
+    assert all(abs(after.vel_ned_m_s[i] - before.vel_ned_m_s[i]) < 0.05 for i in range(3))
+    assert refs[-1][0] >= 3500 and len(rig.applied.commands) > 3.4 * 250
