@@ -91,6 +91,14 @@ def started(lockstep: bool) -> Companion:
     return c
 
 
+def flown_and_disarmed(lockstep: bool, seconds: float) -> tuple[Companion, BoardCore]:
+    c = started(lockstep)
+    c.arm()
+    (c.fly_lockstep if lockstep else c.fly_real_time)(seconds, CLIMB)
+    c.arm(False)
+    return c, c.board
+
+
 def z(c: Companion) -> float:
     return c.board.world.state.pos_ned_m[2]
 
@@ -130,11 +138,7 @@ def test_arm_fly_disarm_fall_rest_and_arm_again_three_times(lockstep):
 
 
 def test_disarmed_motor_commands_are_ignored_and_counted_and_do_not_pace_the_physics():
-    c = started(lockstep=True)
-    b = c.board
-    c.arm()
-    c.fly_lockstep(0.5, CLIMB)
-    c.arm(False)
+    c, b = flown_and_disarmed(lockstep=True, seconds=0.5)
     tick = b.world.tick
     for _ in range(50):  # answers as fast as they come: in lockstep they would step the physics
         c.command(CLIMB)
@@ -143,11 +147,7 @@ def test_disarmed_motor_commands_are_ignored_and_counted_and_do_not_pace_the_phy
 
 
 def test_rearmed_in_lockstep_the_board_waits_for_answers_again():
-    c = started(lockstep=True)
-    b = c.board
-    c.arm()
-    c.fly_lockstep(0.2, CLIMB)
-    c.arm(False)
+    c, b = flown_and_disarmed(lockstep=True, seconds=0.2)
     c.poll(1.0)
     c.arm()
     pending, tick = b.pending_ms, b.world.tick
@@ -186,11 +186,7 @@ def test_the_lockstep_no_progress_rule_disarms_a_re_armable_board_instead_of_end
 
 
 def test_a_quiet_companion_is_let_go_while_idle():
-    c = started(lockstep=False)
-    b = c.board
-    c.arm()
-    c.fly_real_time(0.1, CLIMB)
-    c.arm(False)
+    c, b = flown_and_disarmed(lockstep=False, seconds=0.1)
     for _ in range(4000):  # 4 s of silence, not even heartbeats
         c.now += 0.001
         b.poll(c.now)
