@@ -9,8 +9,9 @@ separate one, unwrapped inside and wrapped to (-pi, pi] outside, always turning 
 
 Horizontal limits bound the norm in the north-east plane: ruckig's limits are per axis, so the speed
 limit is split along the direction of the move (a box whose diagonal is the limit), and the acceleration
-and jerk limits likewise, with each axis keeping at least half of its share so a retarget can brake a
-sideways velocity briskly.
+and jerk limits likewise, each axis keeping a floor of its share so a retarget can brake a sideways
+velocity briskly. A retarget that leaves an axis to brake from outside its share plans with the other axis
+cut to what the norm leaves it, then plans again with the whole shares once the braking is over.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ __all__ = ["MotionLimits", "SetpointGenerator", "wrap_pi"]
 _TWO_PI = 2.0 * math.pi
 _VEL_FLOOR = 0.2  # an axis's least share of the speed limit: one it must come back along is not crawled
 _ACC_FLOOR = 0.5  # an axis's least share of the acceleration and jerk limits
+# Shares of the jerk limit tried for an axis that must brake (the other gets the rest of the norm).
+_BRAKE_JERK = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
+_ROOM_FLOOR = 1e-6  # ruckig needs limits > 0: the least side left to the other axis while one brakes
 _ZERO = (0.0, 0.0, 0.0)
 
 
@@ -48,6 +52,24 @@ def _vec(v, what: str) -> Vec3:
 def _check_yaw(yaw_rad: float | None) -> None:
     if yaw_rad is not None and not math.isfinite(yaw_rad):
         raise ValueError("target yaw must be finite")
+
+
+def _peak(v: float, a: float, jerk: float) -> float:
+    """The largest |velocity| an axis reaches from (v, a) before its acceleration, turned round at
+    ``jerk``, stops pushing it further."""
+    rise = a * a / (2.0 * jerk) if a * v > 0.0 else 0.0
+    return abs(v) + rise
+
+
+def _leave_room(box: list[float], now: Vec3, limit: float) -> bool:
+    """If ``now`` lies outside ``box`` on one horizontal axis (it can on one at most, its norm being
+    within ``limit``), cut the other axis's side to what the norm leaves it, in place; True if cut."""
+    for i, j in ((0, 1), (1, 0)):
+        if abs(now[i]) > box[i]:
+            room = math.sqrt(max(limit * limit - now[i] * now[i], 0.0))
+            box[j] = min(box[j], max(room, _ROOM_FLOOR * limit))
+            return True
+    return False
 
 
 def _shares(dx: float, dy: float, floor: float) -> tuple[float, float]:
@@ -86,6 +108,9 @@ class SetpointGenerator:
         yi.target_velocity, yi.target_acceleration = [0.0], [0.0]
         self._moving = self._turning = False
         self._jerk: Vec3 = _ZERO
+        self._replan = False  # a profile planned with cut shares, to plan again once the braking is over
+        self._nominal = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._target = [0.0, 0.0, 0.0]
         self._yaw = self._yaw_rate = 0.0
         self.reset(start)
 
@@ -109,19 +134,46 @@ class SetpointGenerator:
         """Reach ``pos_ned_m`` and stop there; turn to ``yaw_rad`` (None: keep the yaw target)."""
         target = list(_vec(pos_ned_m, "target position"))
         _check_yaw(yaw_rad)
+        self._plan_to(target)
+        self._turn(yaw_rad)
+
+    def _plan_to(self, target: list[float]) -> None:
         inp, lim = self._start(), self.limits
         dx, dy = target[0] - self._p[0], target[1] - self._p[1]
         vx, vy = _shares(dx, dy, _VEL_FLOOR)
         ax, ay = _shares(dx, dy, _ACC_FLOOR)
+        v, a, j = lim.vel_xy_m_s, lim.acc_xy_m_s2, lim.jerk_m_s3
+        vbox, abox, jbox = [v * vx, v * vy], [a * ax, a * ay], [j * ax, j * ay]
+        self._nominal = (vbox[0], vbox[1], abox[0], abox[1], jbox[0], jbox[1])
+        # Under way, one axis's velocity can lie outside its new share, or get there before its acceleration
+        # can be turned round: ruckig brakes it on that axis, and the other axis, free to use its whole
+        # share meanwhile, would take the norm past the limit. So the braking axis gets most of the jerk,
+        # the other only the speed the norm leaves it (likewise for the acceleration), until the braking is
+        # over; then the profile is planned again with the whole shares (``step``).
+        self._replan = False
+        v0, a0 = self._v, self._a
+        for i, k in ((0, 1), (1, 0)):
+            if _peak(v0[i], a0[i], jbox[i]) > vbox[i]:
+                # The split of the jerk that leaves the other axis the most speed beyond its own peak.
+                def margin(f: float, i=i, k=k) -> float:
+                    room = math.sqrt(max(v * v - _peak(v0[i], a0[i], f * j) ** 2, 0.0))
+                    return room - _peak(v0[k], a0[k], math.sqrt(1.0 - f * f) * j)
+                f = max((jbox[i] / j, *_BRAKE_JERK), key=margin)
+                jbox[i], jbox[k] = f * j, math.sqrt(1.0 - f * f) * j
+                room = math.sqrt(max(v * v - _peak(v0[i], a0[i], jbox[i]) ** 2, 0.0))
+                vbox[k] = min(vbox[k], max(room, _ROOM_FLOOR * v))
+                self._replan = True
+                break
+        self._replan |= _leave_room(abox, self._a, a)
+        self._target = target
         inp.control_interface = ControlInterface.Position
         inp.target_position = target
         inp.target_velocity = [0.0, 0.0, 0.0]
         inp.target_acceleration = [0.0, 0.0, 0.0]
-        inp.max_velocity = [lim.vel_xy_m_s * vx, lim.vel_xy_m_s * vy, lim.vel_z_down_m_s]
-        inp.min_velocity = [-lim.vel_xy_m_s * vx, -lim.vel_xy_m_s * vy, -lim.vel_z_up_m_s]
-        self._set_acc_jerk(ax, ay)
+        inp.max_velocity = [vbox[0], vbox[1], lim.vel_z_down_m_s]
+        inp.min_velocity = [-vbox[0], -vbox[1], -lim.vel_z_up_m_s]
+        self._set_acc_jerk(abox, jbox)
         self._moving = True
-        self._turn(yaw_rad)
 
     def go_velocity(self, vel_ned_m_s: Vec3, yaw_rad: float | None = None) -> None:
         """Reach the velocity ``vel_ned_m_s`` (cut to the limits: horizontal norm, up and down) and keep
@@ -134,10 +186,14 @@ class SetpointGenerator:
             vx, vy = vx * lim.vel_xy_m_s / h, vy * lim.vel_xy_m_s / h
         vz = min(max(vz, -lim.vel_z_up_m_s), lim.vel_z_down_m_s)
         ax, ay = _shares(vx - self._v[0], vy - self._v[1], _ACC_FLOOR)
+        a = lim.acc_xy_m_s2
+        abox = [a * ax, a * ay]
+        _leave_room(abox, self._a, a)
+        self._replan = False
         inp.control_interface = ControlInterface.Velocity
         inp.target_velocity = [vx, vy, vz]
         inp.target_acceleration = [0.0, 0.0, 0.0]
-        self._set_acc_jerk(ax, ay)
+        self._set_acc_jerk(abox, (lim.jerk_m_s3 * ax, lim.jerk_m_s3 * ay))
         self._moving = True
         self._turn(yaw_rad)
 
@@ -148,12 +204,11 @@ class SetpointGenerator:
             list(self._p), list(self._v), list(self._a))
         return inp
 
-    def _set_acc_jerk(self, ax: float, ay: float) -> None:
+    def _set_acc_jerk(self, abox, jbox) -> None:
         inp, lim = self._inp, self.limits
-        a, j = lim.acc_xy_m_s2, lim.jerk_m_s3
-        inp.max_acceleration = [a * ax, a * ay, lim.acc_z_m_s2]
-        inp.min_acceleration = [-a * ax, -a * ay, -lim.acc_z_m_s2]
-        inp.max_jerk = [j * ax, j * ay, j]
+        inp.max_acceleration = [abox[0], abox[1], lim.acc_z_m_s2]
+        inp.min_acceleration = [-abox[0], -abox[1], -lim.acc_z_m_s2]
+        inp.max_jerk = [jbox[0], jbox[1], lim.jerk_m_s3]
 
     def _turn(self, yaw_rad: float | None) -> None:
         if yaw_rad is None:
@@ -182,6 +237,8 @@ class SetpointGenerator:
                 self._jerk = _ZERO
             else:
                 self._jerk = (j[0], j[1], j[2])
+                if self._replan and self._inside_nominal():
+                    self._plan_to(self._target)  # braking over: the whole shares again, from here
             changed = True
         elif self._v != _ZERO:  # cruising at a reached velocity target
             p, v, dt = self._p, self._v, self.dt_s
@@ -201,6 +258,13 @@ class SetpointGenerator:
             self._ref = Reference(pos_ned_m=self._p, vel_ned_m_s=self._v, yaw_rad=self._yaw, acc_ned_m_s2=self._a,
                                   jerk_ned_m_s3=self._jerk, yaw_rate_rad_s=self._yaw_rate)
         return self._ref
+
+    def _inside_nominal(self) -> bool:
+        """The state fits the whole shares: no axis needs braking any more."""
+        vx, vy, ax, ay, jx, jy = self._nominal
+        v, a = self._v, self._a
+        return (_peak(v[0], a[0], jx) <= vx and _peak(v[1], a[1], jy) <= vy
+                and abs(a[0]) <= ax and abs(a[1]) <= ay)
 
     @property
     def reference(self) -> Reference:

@@ -17,7 +17,10 @@ from fcstack.vehicle.setpoint import SetpointGenerator, wrap_pi
 DT = 0.004
 LIM = load_vehicle().motion
 REL = 1e-9  # floating-point slack on a bound
-RETARGET_SLACK = 0.15  # see test_retargeting_mid_motion_is_smooth_and_reaches_the_new_target
+# A retarget under way can pass the horizontal speed limit by a hair (2.5e-4 at worst in 1200 random
+# ones); a velocity target asked while accelerating in another direction, by more (8 % at worst in 600).
+RETARGET_SPEED_SLACK = 1e-3
+VELOCITY_TARGET_SPEED_SLACK = 0.1
 coord = st.floats(-40.0, 40.0, allow_nan=False)
 point = st.tuples(coord, coord, st.floats(-20.0, 5.0, allow_nan=False))
 yaw = st.floats(-math.pi, math.pi, allow_nan=False)
@@ -47,10 +50,11 @@ def assert_continuous(refs: list[Reference], lim: MotionLimits = LIM) -> None:
         assert abs(wrap_pi(r1.yaw_rad - r0.yaw_rad)) <= lim.yaw_rate_rad_s * DT * (1 + REL)
 
 
-def assert_within_limits(refs: list[Reference], lim: MotionLimits = LIM, slack: float = REL) -> None:
+def assert_within_limits(refs: list[Reference], lim: MotionLimits = LIM, speed_slack: float = REL) -> None:
+    slack = REL
     for r in refs:
         v, a, j = r.vel_ned_m_s, r.acc_ned_m_s2, r.jerk_ned_m_s3
-        assert math.hypot(v[0], v[1]) <= lim.vel_xy_m_s * (1 + slack)
+        assert math.hypot(v[0], v[1]) <= lim.vel_xy_m_s * (1 + speed_slack)
         assert -lim.vel_z_up_m_s * (1 + slack) <= v[2] <= lim.vel_z_down_m_s * (1 + slack)
         assert math.hypot(a[0], a[1]) <= lim.acc_xy_m_s2 * (1 + slack)
         assert abs(a[2]) <= lim.acc_z_m_s2 * (1 + slack)
@@ -105,10 +109,9 @@ def test_retargeting_mid_motion_is_smooth_and_reaches_the_new_target(first, seco
     refs += fly(gen)[1:]
     assert gen.at_target
     assert_continuous(refs)
-    # A retarget under way: ruckig's limits are per axis, and a velocity (or acceleration) outside the new
-    # move's split of the horizontal limit is braked on its axis while the other speeds up, so the norm can
-    # pass its limit briefly (13 % at worst in 300 random retargets); each axis keeps its own bound.
-    assert_within_limits(refs, slack=RETARGET_SLACK)
+    # ruckig's limits are per axis: an axis that must brake from outside the new move's share gets most of
+    # the jerk and the other only what the norm leaves it, so the norms hold (the speed to a hair).
+    assert_within_limits(refs, speed_slack=RETARGET_SPEED_SLACK)
     at_rest_at(refs[-1], second)
 
 
@@ -125,7 +128,7 @@ def test_a_velocity_target_is_reached_cut_to_the_limits_and_held_then_a_point_st
     gen.go_to((0.0, 0.0, -1.0))
     back = fly(gen)
     assert_continuous(refs + cruise + back[1:])
-    assert_within_limits(refs + cruise + back, slack=RETARGET_SLACK)
+    assert_within_limits(refs + cruise + back, speed_slack=RETARGET_SPEED_SLACK)
     at_rest_at(back[-1], (0.0, 0.0, -1.0))
 
 
@@ -184,3 +187,21 @@ def test_non_finite_targets_are_refused_and_change_nothing():
     with pytest.raises(ValueError):
         gen.go_to((0.0, 0.0, 0.0), math.nan)
     at_rest_at(fly(gen)[-1], (1.0, 0.0, 0.0))
+
+
+@settings(max_examples=15)
+@given(first=point, when=st.integers(1, 1500), vel=st.tuples(st.floats(-9.0, 9.0), st.floats(-9.0, 9.0),
+                                                             st.floats(-4.0, 4.0)))
+def test_a_velocity_target_under_way_is_smooth_and_reached(first, when, vel):
+    gen = SetpointGenerator(LIM, DT, Reference())
+    gen.go_to(first)
+    refs = [gen.reference] + [gen.step() for _ in range(when)]
+    gen.go_velocity(vel)
+    refs += fly(gen)[1:]
+    assert gen.at_target
+    assert_continuous(refs)
+    assert_within_limits(refs, speed_slack=VELOCITY_TARGET_SPEED_SLACK)
+    h = math.hypot(vel[0], vel[1])
+    cut = min(1.0, LIM.vel_xy_m_s / h) if h > 0 else 1.0
+    want = (vel[0] * cut, vel[1] * cut, min(max(vel[2], -LIM.vel_z_up_m_s), LIM.vel_z_down_m_s))
+    assert refs[-1].vel_ned_m_s == pytest.approx(want, abs=1e-8)
