@@ -20,21 +20,20 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.app.bench_load import bench_lockstep_with_hog, bench_memory
-from fcstack.app.fly import DEFAULT_ORIGIN_TEXT, fly, open_gcs_links, origin_from_text
+from fcstack.app.fly import DEFAULT_ORIGIN_TEXT, fly, make_autopilot, open_gcs_links, origin_from_text
 from fcstack.campaign.bench import bench_campaign
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.stats import percentile
-from fcstack.core.types import NavSample, Reference
+from fcstack.core.types import NavSample
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
-from fcstack.runtime.gcs import FlightStatus
 from fcstack.runtime.record import Recorder
 from fcstack.sim.run import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
 from fcstack.transport import open_link
-from fcstack.vehicle.groundlink import GroundLink
+from fcstack.vehicle.groundlink import AUTOPILOT_CAPABILITIES, GroundLink
 from sitl.world import World
 
 
@@ -217,12 +216,15 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None, 
             gcs = open_gcs_links((f"udpout:127.0.0.1:{gcs_port}",), None)
         link = open_link(connect)
         t_start = time.monotonic()
-        out = fly(link, ctrl, make_reference(sc.trajectory), duration_s, vehicle, None,
+        reference = make_reference(sc.trajectory)
+        autopilot = make_autopilot(vehicle, gains, sc.control_hz, origin_from_text(DEFAULT_ORIGIN_TEXT), reference,
+                                   duration_s) if gcs else None
+        out = fly(link, ctrl, reference, duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
                    "attitude_law": "quaternion", "trajectory": sc.trajectory.kind},
                   connect=connect, lockstep=None, wait_s=20.0, log=str(log) if log else None, no_log=log is None,
-                  gcs=gcs, origin=origin_from_text(DEFAULT_ORIGIN_TEXT) if gcs else None)
+                  gcs=gcs, autopilot=autopilot)
         if gcs_proc is not None:
             gcs_proc.kill()
             gcs_proc.communicate(timeout=10)
@@ -306,12 +308,13 @@ def bench_gcs_work(seconds: float) -> dict:
     """What serving one ground station at the default rates costs the loop's thread, in CPU time: each
     piece is one telemetry message built and encoded, the longest an arriving sample can wait for it.
     A figure that holds on a loaded machine, unlike the flight ratios of ``bench_loop``."""
-    nav = NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03))
-    status = FlightStatus(armed=True, custom_mode=0, base_mode=mavlink.MAV_MODE_FLAG_SAFETY_ARMED, landed_state=2,
-                          nav=nav, nav_ok=True, board_ok=True, reference=Reference((1.0, -2.0, -10.0)),
-                          origin=origin_from_text(DEFAULT_ORIGIN_TEXT), home_ned_m=(0.0, 0.0, 0.0),
-                          rotor_rad_s=(400.0, 400.0, 400.0, 400.0))
-    ground = GroundLink(None, lambda: status, 0.0, capabilities=0)
+    vehicle, gains = load_vehicle(), load_gains()
+    ap = make_autopilot(vehicle, gains, 250, origin_from_text(DEFAULT_ORIGIN_TEXT), make_reference(
+        load_scenario("hover").trajectory), 100.0)
+    ap.board_ok = True
+    ap.observe(NavSample(4, (1.0, -2.0, -10.0), (0.1, 0.2, -0.3), (1.0, 0.0, 0.0, 0.0), (0.01, -0.02, 0.03)), 0.0)
+    ap.start_scripted(0.0)
+    ground = GroundLink(ap, ap.status, 0.0, capabilities=AUTOPILOT_CAPABILITIES)
     codec = MavlinkCodec(1, 1)
     clock = time.thread_time_ns
     pieces, total, n = [], 0, 0

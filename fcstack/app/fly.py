@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,15 +32,17 @@ from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.runtime.companion import Companion, FlightState
-from fcstack.runtime.gcs import CompanionView, GcsLink, GroundStations
+from fcstack.runtime.gcs import CompanionEvents, GcsLink, GroundStations
 from fcstack.runtime.idle import IdleWork
 from fcstack.runtime.live import LiveViewError
 from fcstack.runtime.loop import LoopStats, run, timing_summary
 from fcstack.runtime.record import Recorder
 from fcstack.trajectory import make_reference
 from fcstack.transport import LinkClosed, LinkError, Transport, UdpTransport, open_gcs_link
+from fcstack.vehicle.autopilot import Autopilot
 from fcstack.vehicle.geo import GeoOrigin
-from fcstack.vehicle.groundlink import GroundLink
+from fcstack.vehicle.groundlink import AUTOPILOT_CAPABILITIES, GroundLink
+from fcstack.vehicle.params import AutopilotSettings
 from firmware_bridge.contract import BudgetError
 from firmware_bridge.serial_budget import serial_link_budget
 
@@ -54,7 +57,8 @@ STATUS_EVERY_S = 2.0
 @dataclass(frozen=True, slots=True)
 class FlyOptions:
     connect: str = f"udpout:127.0.0.1:{DEFAULT_PORT}"
-    trajectory: str = "hover"  # hover | spiral | a TOML file
+    trajectory: str | None = None  # hover | spiral | a TOML file; None: hover when a duration is given, else
+    # no scripted flight: wait disarmed for an operator (a ground station) until interrupted
     duration_s: float | None = None  # None: 100 s for the spiral, 20 s otherwise
     rate_hz: int = 250
     structure: str | None = None  # None: the gains file's
@@ -80,7 +84,8 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     status line goes during the flight, a few times a second (unless ``opts.quiet``)."""
     check_foxglove(opts.foxglove)
     vehicle, gains = load_vehicle(opts.vehicle), load_gains(opts.gains)
-    trajectory = load_trajectory(opts.trajectory)
+    operator = opts.trajectory is None and opts.duration_s is None
+    trajectory = load_trajectory(opts.trajectory or "hover")
     if trajectory.kind == "pitch-sine":
         raise InputError("--trajectory: pitch-sine is attitude-only; fly needs a position trajectory")
     if opts.rate_hz <= 0 or 1000 % opts.rate_hz:
@@ -88,6 +93,8 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
     duration = opts.duration_s if opts.duration_s is not None else (100.0 if trajectory.kind == "spiral" else 20.0)
     if not duration > 0:
         raise InputError("--duration must be > 0")
+    if operator:
+        duration = math.inf
     if opts.log and not opts.no_log and Path(opts.log).exists():
         raise InputError(f"--log {opts.log}: file exists; a flight log is never overwritten")
     signing = signing_from_file(opts.signing_key)
@@ -115,14 +122,24 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
         progress(f"serial link budget: {budget.summary()}")
     for name, _, _ in gcs:
         progress(f"ground station link {name}: system 1, component 1")
-    return fly(link, controller, make_reference(trajectory), duration, vehicle, signing,
+    reference = None if operator else make_reference(trajectory)
+    autopilot = make_autopilot(vehicle, gains, opts.rate_hz, origin, reference, duration)
+    return fly(link, controller, reference, duration, vehicle, signing,
                {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
-               {"trajectory": trajectory.kind, "trajectory_params": json.dumps(trajectory.params),
+               {"trajectory": "operator" if operator else trajectory.kind,
+                "trajectory_params": json.dumps({} if operator else trajectory.params),
                 "control_hz": opts.rate_hz, "structure": controller.structure, "mode": "position",
-                "attitude_law": "quaternion", "duration_s": duration},
+                "attitude_law": "quaternion", "duration_s": None if operator else duration,
+                "origin": [origin.lat_deg, origin.lon_deg, origin.alt_m]},
                connect=opts.connect, lockstep=opts.lockstep, wait_s=opts.wait_s, log=opts.log,
                no_log=opts.no_log, progress=progress, foxglove=opts.foxglove, status=None if opts.quiet else status,
-               gcs=gcs, origin=origin)
+               gcs=gcs, autopilot=autopilot)
+
+
+def make_autopilot(vehicle: Vehicle, gains, rate_hz: int, origin: GeoOrigin, reference, duration_s: float) -> Autopilot:
+    """The vehicle as ground stations see it; ``reference``: the scripted flight (None: an operator flies)."""
+    return Autopilot(vehicle, gains, AutopilotSettings.for_vehicle(vehicle), rate_hz, origin, reference,
+                     duration_s if reference is not None else 0.0)
 
 
 def origin_from_text(text: str | None) -> GeoOrigin:
@@ -159,30 +176,31 @@ def open_gcs_links(endpoints, key_file: str | None) -> list[tuple[str, Transport
     return links
 
 
-def ground_stations(comp: Companion, gcs: list, origin: GeoOrigin | None, now_s: float) -> tuple:
-    """The flight's ground-station links, showing what ``comp`` flies: (stations, the view tap)."""
-    view = CompanionView(comp, origin, time.monotonic)
-    links = [GcsLink(name, t, GroundLink(None, view.status, now_s, capabilities=0, version=__version__), signing)
+def ground_stations(autopilot: Autopilot, gcs: list, now_s: float) -> tuple[GroundStations, CompanionEvents]:
+    """The flight's ground-station links, serving ``autopilot``: (stations, the tap of the companion's events)."""
+    events = CompanionEvents(autopilot)
+    links = [GcsLink(name, t, GroundLink(autopilot, autopilot.status, now_s, capabilities=AUTOPILOT_CAPABILITIES,
+                                         version=__version__), signing)
              for name, t, signing in gcs]
-    return GroundStations(links, view, time.monotonic), view
+    return GroundStations(links, autopilot, time.monotonic, texts=events.texts), events
 
 
 def fly(link: Transport, controller: Controller, reference, duration_s: float, vehicle: Vehicle,
         signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
         wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress,
         foxglove: str | None = None, status: Progress | None = None, gcs: list | None = None,
-        origin: GeoOrigin | None = None) -> dict:
+        autopilot: Autopilot | None = None) -> dict:
     """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link (and the ``gcs`` links).
 
     ``foxglove``: a live view's address; ``status``: where the status line goes (None: no status line);
-    ``gcs``: open ground-station links, (name, transport, signing) each; ``origin``: the NED origin's
-    geodetic position for them."""
+    ``autopilot``: the vehicle as ground stations see it (``make_autopilot``; None: the scripted flight
+    alone, no ground station); ``gcs``: open ground-station links, (name, transport, signing) each."""
     codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD, datagrams=link.datagrams)
     comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
-                     lockstep=lockstep, nav_limits=vehicle.nav_limits)
+                     lockstep=lockstep, nav_limits=vehicle.nav_limits, autopilot=autopilot)
     stations = view = None
-    if gcs:
-        stations, view = ground_stations(comp, gcs, origin, time.monotonic())
+    if gcs and autopilot is not None:
+        stations, view = ground_stations(autopilot, gcs, time.monotonic())
         comp.tap = view  # the board's arrival is already an event for them
     wait_link = IdleWork(link, stations.work, wake=stations.wake) if stations else link
     stats = LoopStats()
@@ -208,7 +226,8 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             if not comp.board_seen and now - t_start > wait_s:
                 comp.fail(now, f"no board heartbeat on {connect} within {wait_s:g} s")
         if not comp.done:
-            progress(f"board found ({'lockstep' if comp.lockstep else 'real time'}); arming")
+            progress(f"board found ({'lockstep' if comp.lockstep else 'real time'}); "
+                     + ("waiting for an operator on the ground-station links" if comp.operator else "arming"))
             # The log is opened once the mode is known: its time base depends on it.
             writer = open_flight_log(log, no_log, "fly", config, attachments, comp.lockstep)
             live = open_live_view(foxglove, writer, comp.lockstep, "fly", progress)

@@ -6,12 +6,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from fcstack import plots
+from fcstack.config import gains_toml, load_gains
 from fcstack.core.errors import InputError
 from fcstack.logs import LogError, log_info, read_log
 from fcstack.logs.export import export_csv, export_tlog
-from fcstack.logtrace import trace_from_log
-from fcstack.config import gains_toml, load_gains
 from fcstack.logs.validate import attachment_text
+from fcstack.logtrace import trace_from_log
 from fcstack.replay import gain_changes, replay
 
 

@@ -100,11 +100,14 @@ def build_parser() -> argparse.ArgumentParser:
                        "udpin:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB0,921600.")
     p.add_argument("--connect", default=f"udpout:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
                    help="link to the board or SITL (default: %(default)s)")
-    p.add_argument("--trajectory", default="hover", metavar="hover|spiral|FILE",
-                   help="hover: hold the origin; spiral: Case B's path from the first sample after the arm; "
-                   "or a TOML file with a [trajectory] table (default: %(default)s)")
+    p.add_argument("--trajectory", metavar="hover|spiral|FILE",
+                   help="fly this scripted flight (arm, fly, disarm, exit) while ground stations watch and may take "
+                   "over: hover: hold the origin; spiral: Case B's path from the first sample after the arm; or a "
+                   "TOML file with a [trajectory] table. Without --trajectory and --duration fly waits disarmed "
+                   "for an operator on the ground-station links until interrupted; with --duration alone it hovers")
     p.add_argument("--duration", type=float, metavar="S",
-                   help="flight time after the arm (default: 100 s for the spiral, 20 s otherwise)")
+                   help="flight time of the scripted flight after the arm (default: 100 s for the spiral, 20 s "
+                   "otherwise)")
     p.add_argument("--rate", type=int, default=250, metavar="HZ",
                    help="control rate, must match the board's sample rate (default: %(default)s)")
     p.add_argument("--structure", choices=("improved", "traditional"), help="override the gains file's structure")

@@ -7,8 +7,8 @@ datagram read and answered, or one message encoded and sent) and says whether it
 loop calls it in its idle time (``runtime.idle.IdleWork``), so ground-station traffic never sits between
 a navigation sample and its motor command.
 
-Until a vehicle that commands is attached (the autopilot), ``CompanionView`` shows the flight the
-companion flies: its status for telemetry and its events as STATUSTEXT.
+The autopilot answers everything else and says its own events; ``CompanionEvents`` adds the
+companion's events, so every event of the flight reaches the ground stations as STATUSTEXT.
 """
 
 from __future__ import annotations
@@ -18,88 +18,39 @@ import math
 import select
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as mavlink
-
-from fcstack.core.types import NavSample, Reference, Vec3, Vec4
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.transport import LinkError, Transport
-from fcstack.vehicle.geo import GeoOrigin
 from fcstack.vehicle.groundlink import OUR_COMPID, OUR_SYSID, GroundLink, severity_of
 from fcstack.vehicle.text import statustext
 
-NAV_STALE_S = 0.5  # no sample for this long: navigation shown unhealthy
 QUEUE_MAX = 512  # messages waiting to be sent on one link; beyond it the oldest telemetry is dropped, counted
 LINK_COUNTERS = ("frames_received", "frames_sent", "crc_errors", "parse_errors", "signature_failures",
                  "replayed", "unsigned_rejected", "signed_unexpected")
-# Custom modes in PX4's layout (main mode bits 16-23, sub mode 24-31): what a watch-only view shows.
-_PX4_AUTO, _SUB_LOITER, _SUB_SCRIPTED = 4, 3, 100
 
 
-def _custom_mode(main: int, sub: int) -> int:
-    return main << 16 | sub << 24
+class CompanionEvents:
+    """A ``FlightTap`` that hands the companion's own events (the board found, arm, disarm, navigation lost,
+    the link lost...) to the ground stations as STATUSTEXT; the autopilot's events are its own STATUSTEXT
+    already (``Autopilot._say``), so the ones it relays through the companion are not said twice."""
 
-
-@dataclass(frozen=True, slots=True)
-class FlightStatus:
-    """The fields of ``fcstack.vehicle.status.VehicleStatus`` that telemetry reads."""
-
-    armed: bool
-    custom_mode: int
-    base_mode: int
-    landed_state: int
-    nav: NavSample | None
-    nav_ok: bool
-    board_ok: bool
-    reference: Reference | None
-    origin: GeoOrigin | None
-    home_ned_m: Vec3 | None
-    rotor_rad_s: Vec4 | None
-    errors: dict = field(default_factory=dict)
-
-
-class CompanionView:
-    """A ``FlightTap`` that keeps what the companion flies (the latest sample, reference, rotor speeds) and
-    turns its events into STATUSTEXT; ``status()`` is the snapshot telemetry is built from."""
-
-    def __init__(self, companion, origin: GeoOrigin | None, clock: Callable[[], float], scripted: bool = True) -> None:
-        self._comp = companion
-        self._clock = clock
-        self.origin = origin
-        self.nav: NavSample | None = None
-        self.reference: Reference | None = None
-        self.rotor = [0.0, 0.0, 0.0, 0.0]
-        self.home_ned_m: Vec3 | None = None
-        self.mode = _custom_mode(_PX4_AUTO, _SUB_SCRIPTED if scripted else _SUB_LOITER)
-        self.outbox: list = []  # STATUSTEXT for every ground station (as the autopilot's outbox)
+    def __init__(self, autopilot) -> None:
+        self._autopilot = autopilot
+        self.texts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text), emptied by GroundStations
 
     def step(self, now_s, sample, ref, t_s, cmd) -> None:
-        self.nav, self.reference = sample, ref
-        if self.home_ned_m is None:
-            self.home_ned_m = sample.pos_ned_m  # PX4 sets home at the arm
+        pass
 
     def rpm(self, now_s, index, rpm) -> None:
-        self.rotor[index] = rpm
+        pass
+
+    def gains(self, now_s, time_boot_ms, gains, changes, reset) -> None:
+        pass
 
     def event(self, now_s, kind, text) -> None:
-        self.outbox.append((severity_of(kind), text))
-
-    def status(self) -> FlightStatus:
-        comp = self._comp
-        armed = comp.state.value == "flying"
-        nav = self.nav if self.nav is not None else comp.pre_arm_last
-        nav_ok = nav is not None and self._clock() - comp.last_sample_s < NAV_STALE_S
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        # Rotor speeds: the board's RAW_RPM (rev/min), as rad/s.
-        rotor = tuple(x * (2.0 * math.pi / 60.0) for x in self.rotor)
-        return FlightStatus(
-            armed=armed, custom_mode=self.mode, base_mode=base,
-            landed_state=mavlink.MAV_LANDED_STATE_IN_AIR if armed else mavlink.MAV_LANDED_STATE_UNDEFINED,
-            nav=nav, nav_ok=nav_ok, board_ok=comp.board_seen, reference=self.reference, origin=self.origin,
-            home_ned_m=self.home_ned_m if self.home_ned_m is not None else (0.0, 0.0, 0.0),
-            rotor_rad_s=rotor, errors={"commands_suppressed": comp.stats.commands_suppressed})
+        if (kind, text) not in self._autopilot.events:
+            self.texts.append((severity_of(kind), text))
 
 
 class GcsLink:
@@ -120,15 +71,16 @@ class GcsLink:
 class GroundStations:
     """Every ground-station link of a flight, served in the loop's idle time.
 
-    ``vehicle``: the autopilot (``handle``, ``outbox``, ``gcs_heartbeat``, ``status``) or a ``CompanionView``
-    (watch only: commands answered UNSUPPORTED). ``log_event(now_s, kind, text)``: where the links' own
-    events go (the flight log).
+    ``vehicle``: the autopilot (``handle``, ``outbox``, ``gcs_heartbeat``, ``status``); its ``outbox`` goes
+    to every link. ``texts``: more events for every link, (MAV_SEVERITY, text) each, sent whole in
+    chunks. ``log_event(now_s, kind, text)``: where the links' own events go (the flight log).
     """
 
-    def __init__(self, links: list[GcsLink], vehicle, clock: Callable[[], float],
+    def __init__(self, links: list[GcsLink], vehicle, clock: Callable[[], float], texts: list | None = None,
                  log_event: Callable[[float, str, str], None] | None = None) -> None:
         self.links = links
         self.vehicle = vehicle
+        self.texts = texts if texts is not None else []
         self._clock = clock
         self._log_event = log_event
         self._next_text_id = 1
@@ -140,7 +92,7 @@ class GroundStations:
 
     def wake(self) -> tuple[list[int], float]:
         """For ``IdleWork``: the descriptors to watch, and when telemetry or queued output next needs a piece."""
-        if self.vehicle.outbox or any(link.queue for link in self.links):
+        if self.vehicle.outbox or self.texts or any(link.queue for link in self.links):
             return self._fds, self._clock()
         return self._fds, min((link.ground.next_due_s for link in self.links), default=math.inf)
 
@@ -169,8 +121,8 @@ class GroundStations:
             if link.queue:
                 self._send(link, link.queue.popleft())
                 return True
-        if self.vehicle.outbox:
-            self._broadcast(now)
+        if self.vehicle.outbox or self.texts:
+            self._broadcast()
             return True
         for link in self.links:
             if link.ground.next_due_s <= now:
@@ -188,15 +140,16 @@ class GroundStations:
             for reply in replies:
                 self._send(link, reply)  # answers first, ahead of queued telemetry
 
-    def _broadcast(self, now: float) -> None:
-        """The vehicle's messages for every ground station; an event's text (severity, text) whole, in chunks
-        (the autopilot's STATUSTEXT come chunked already)."""
-        items = list(self.vehicle.outbox)
+    def _broadcast(self) -> None:
+        """The vehicle's messages (its STATUSTEXT come chunked) and the events' texts, whole in chunks, for
+        every ground station."""
+        msgs = list(self.vehicle.outbox)
         self.vehicle.outbox.clear()
-        for item in items:
-            msgs = self._text(*item) if isinstance(item, tuple) else [item]
-            for link in self.links:
-                self._enqueue(link, msgs)
+        for severity, text in self.texts:
+            msgs += self._text(severity, text)
+        self.texts.clear()
+        for link in self.links:
+            self._enqueue(link, msgs)
 
     def _text(self, severity: int, text: str) -> list:
         chunks = statustext(severity, text, self._next_text_id)

@@ -33,8 +33,8 @@ from fcstack.vehicle.modes import (
     base_mode,
     next_mode,
 )
-from fcstack.vehicle.status import VehicleStatus
 from fcstack.vehicle.setpoint import MotionLimits, SetpointGenerator
+from fcstack.vehicle.status import VehicleStatus
 from fcstack.vehicle.text import statustext
 
 GeneratorFactory = Callable[[P.AutopilotSettings, float, Reference], object]

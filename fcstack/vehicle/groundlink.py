@@ -38,6 +38,11 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 1.0,  # the measured rotor speeds, rad/s (as SERVO_OUTPUT_RAW)
 }
+# What fcstack.vehicle.autopilot.Autopilot implements, for AUTOPILOT_VERSION: float parameters
+# (PARAM_VALUE as MAV_PARAM_TYPE_REAL32), MISSION_ITEM_INT, COMMAND_INT, SET_POSITION_TARGET_LOCAL_NED.
+AUTOPILOT_CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                          | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                          | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 MAX_RATE_HZ = 50.0  # a link asking for more gets this: telemetry must stay small beside a 250 Hz loop
 # Messages a ground station may ask for once (MAV_CMD_REQUEST_MESSAGE) beside the streamed ones.
 ON_REQUEST = (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,)

@@ -103,7 +103,7 @@ def test_an_event_reaches_every_ground_station_whole():
     try:
         gcs.sendto(me.encode(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, 8, 0, 0, 0, 3)), glink.local_address)
         time.sleep(0.05)
-        vehicle.outbox.append((M.MAV_SEVERITY_CRITICAL, TEXT))
+        stations.texts.append((M.MAV_SEVERITY_CRITICAL, TEXT))
         while stations.work():
             pass
         texts = [m for m in drain(gcs) if m.get_type() == "STATUSTEXT"]
