@@ -37,6 +37,7 @@ from fcstack.vehicle.setpoint import MotionLimits, SetpointGenerator
 from fcstack.vehicle.status import VehicleStatus
 from fcstack.vehicle.text import statustext
 
+NO_DELAYS = Delays()  # sensor delays for the stability check of a gain change
 GeneratorFactory = Callable[[P.AutopilotSettings, float, Reference], object]
 
 
@@ -72,7 +73,7 @@ class Autopilot:
     def __init__(self, vehicle: Vehicle, gains: Gains, settings: P.AutopilotSettings, control_hz: int,
                  origin: GeoOrigin | None, scripted: Callable[[float], Reference] | None = None,
                  scripted_duration_s: float = 0.0, *, generator: GeneratorFactory = setpoint_generator,
-                 delays: Delays = Delays()):
+                 delays: Delays = NO_DELAYS):
         self.vehicle, self.gains, self.settings = vehicle, gains, settings
         self.control_hz, self.dt = control_hz, 1.0 / control_hz
         self.origin, self.scripted, self.scripted_duration_s = origin, scripted, scripted_duration_s
@@ -485,7 +486,7 @@ class Autopilot:
         spec = P.BY_NAME.get(name)
         if spec is None:
             return self._param_refused(None, f"PARAM_SET {name!r}: no such parameter", "param_unknown")
-        value = float(msg.param_value)
+        value = P.float32(float(msg.param_value))  # what the wire carries, whoever sent it
         if msg.param_type != mavlink.MAV_PARAM_TYPE_REAL32:
             return self._param_refused(spec, f"PARAM_SET {name}: type {msg.param_type} refused: parameters are "
                                        "MAV_PARAM_TYPE_REAL32")
@@ -608,7 +609,11 @@ class Autopilot:
 
     @property
     def airborne(self) -> bool:
-        return self.mode in AIRBORNE_MODES and not self.on_ground()
+        """In a flying mode and not known to stand: ground contact, or a touchdown being confirmed. A vehicle
+        at rest in the air looks, to navigation, like one on the ground: only these tell them apart."""
+        if self.mode not in AIRBORNE_MODES:
+            return False
+        return not (self.contact or (self.mode is Mode.LAND and self._touch_since is not None))
 
 
 _MISSION_IDS = frozenset((
