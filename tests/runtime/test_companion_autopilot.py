@@ -154,3 +154,39 @@ def test_a_ground_station_takes_over_a_scripted_flight_smoothly_and_ends_it():
     assert all(abs(after.pos_ned_m[i] - before.pos_ned_m[i] - before.vel_ned_m_s[i] * dt) < 1e-3 for i in range(3))
     assert all(abs(after.vel_ned_m_s[i] - before.vel_ned_m_s[i]) < 0.05 for i in range(3))
     assert refs[-1][0] >= 3500 and len(rig.applied.commands) > 3.4 * 250
+
+
+def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_board():
+    """The re-armable board on the ground (real contact), the companion and the autopilot over MAVLink bytes in
+    lockstep: arm -> takeoff to 3 m -> hold -> land -> disarmed by touchdown -> idle -> arm again -> disarm."""
+    def cmd(command, *p):
+        p = list(p) + [0.0] * (7 - len(p))
+        return mavlink.MAVLink_command_long_message(1, 1, command, 0, *p)
+
+    arm = cmd(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    script = [  # (when, what the ground station sends)
+        (lambda: ap.mode is Mode.DISARMED and rig.comp.state is FlightState.IDLE, arm),
+        (lambda: ap.mode is Mode.GROUND, cmd(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0)),
+        (lambda: ap.mode is Mode.HOLD, cmd(mavlink.MAV_CMD_NAV_LAND)),
+        (lambda: ap.mode is Mode.DISARMED and rig.comp.state is FlightState.IDLE, arm),
+        (lambda: ap.mode is Mode.GROUND and rig.comp.state is FlightState.FLYING,
+         cmd(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)),
+    ]
+    results, heights = [], []
+
+    def gcs(datagram, rig):
+        if rig.sample_stamp(datagram) is not None:
+            heights.append(-rig.board.world.state.pos_ned_m[2])
+            if script and script[0][0]():
+                results.append(ap.handle(script.pop(0)[1], GCS, rig.t)[0].result)
+        return (datagram,)
+
+    rig = Rig(lockstep=True, scenario="ground", duration_s=1.0, board_duration_s=float("inf"), to_companion=gcs)
+    ap = with_autopilot(rig, scripted=False)
+    rig.run(5.0)
+    assert results == [mavlink.MAV_RESULT_ACCEPTED] * 5 and not script
+    assert 2.8 < max(heights) < 3.5 and heights[-1] == 0.0  # 3.35 m measured: 12 % overshoot from idle rotors
+    events = [e["text"] for e in rig.comp.stats.events]
+    assert "landed: touchdown detected, disarming" in events
+    assert rig.comp.state is FlightState.IDLE and ap.mode is Mode.DISARMED
+    assert rig.comp.summary()["vehicle"]["flights"] == 2 and rig.board.world.on_ground
