@@ -156,9 +156,10 @@ def test_a_ground_station_takes_over_a_scripted_flight_smoothly_and_ends_it():
     assert refs[-1][0] >= 3500 and len(rig.applied.commands) > 3.4 * 250
 
 
-def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_board():
+def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_board(tmp_path):
     """The re-armable board on the ground (real contact), the companion and the autopilot over MAVLink bytes in
-    lockstep: arm -> takeoff to 3 m -> hold -> land -> disarmed by touchdown -> idle -> arm again -> disarm."""
+    lockstep: arm -> takeoff to 3 m -> gain change -> hold -> land -> disarmed by touchdown -> idle -> arm again
+    -> disarm; the log of both flights replays exactly."""
     def cmd(command, *p):
         p = list(p) + [0.0] * (7 - len(p))
         return mavlink.MAVLink_command_long_message(1, 1, command, 0, *p)
@@ -167,6 +168,7 @@ def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_b
     script = [  # (when, what the ground station sends)
         (lambda: ap.mode is Mode.DISARMED and rig.comp.state is FlightState.IDLE, arm),
         (lambda: ap.mode is Mode.GROUND, cmd(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0)),
+        (lambda: ap.mode is Mode.TAKEOFF and heights[-1] > 1.0, param_set("ATT_I_WN_R", 5.5)),
         (lambda: ap.mode is Mode.HOLD, cmd(mavlink.MAV_CMD_NAV_LAND)),
         (lambda: ap.mode is Mode.DISARMED and rig.comp.state is FlightState.IDLE, arm),
         (lambda: ap.mode is Mode.GROUND and rig.comp.state is FlightState.FLYING,
@@ -178,15 +180,25 @@ def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_b
         if rig.sample_stamp(datagram) is not None:
             heights.append(-rig.board.world.state.pos_ned_m[2])
             if script and script[0][0]():
-                results.append(ap.handle(script.pop(0)[1], GCS, rig.t)[0].result)
+                replies = ap.handle(script.pop(0)[1], GCS, rig.t)
+                results.append(replies[0].result if replies else "param")
         return (datagram,)
 
     rig = Rig(lockstep=True, scenario="ground", duration_s=1.0, board_duration_s=float("inf"), to_companion=gcs)
     ap = with_autopilot(rig, scripted=False)
+    ctrl = rig.controller.inner
+    writer = open_log(tmp_path / "op.mcap", "fly", {"control_hz": 250, "mode": "position", "structure": ctrl.structure},
+                      {"vehicle.toml": rig.vehicle.source_text, "gains.toml": ctrl.gains.source_text}, True)
+    rig.comp.tap = Recorder(writer, True, ctrl)
     rig.run(5.0)
-    assert results == [mavlink.MAV_RESULT_ACCEPTED] * 5 and not script
+    writer.close()
+    ok = mavlink.MAV_RESULT_ACCEPTED
+    assert results == [ok, ok, "param", ok, ok, ok] and not script
     assert 2.8 < max(heights) < 3.5 and heights[-1] == 0.0  # 3.35 m measured: 12 % overshoot from idle rotors
     events = [e["text"] for e in rig.comp.stats.events]
     assert "landed: touchdown detected, disarming" in events
     assert rig.comp.state is FlightState.IDLE and ap.mode is Mode.DISARMED
     assert rig.comp.summary()["vehicle"]["flights"] == 2 and rig.board.world.on_ground
+    out = replay(tmp_path / "op.mcap")
+    assert out["gain_changes"] == 3  # a reset at each flight's start, the change in the first
+    assert out["compared"] == out["samples"] > 1000 and out["max_abs_diff_rad_s"] == 0.0
