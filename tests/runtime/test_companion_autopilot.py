@@ -32,6 +32,16 @@ def with_autopilot(rig: Rig, scripted: bool, duration_s: float = DURATION_S) -> 
     return ap
 
 
+def fly_logged(rig: Rig, path, until_s: float) -> None:
+    """Run the rig with the companion's flight log written to ``path`` (as ``fly`` writes it)."""
+    ctrl = rig.controller.inner
+    writer = open_log(path, "fly", {"control_hz": 250, "mode": "position", "structure": ctrl.structure},
+                      {"vehicle.toml": rig.vehicle.source_text, "gains.toml": ctrl.gains.source_text}, True)
+    rig.comp.tap = Recorder(writer, True, ctrl)
+    rig.run(until_s)
+    writer.close()
+
+
 def param_set(name: str, value: float):
     return mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
 
@@ -62,12 +72,7 @@ def fly_with_gain_changes(tmp_path):
 
     rig = Rig(lockstep=True, scenario="hover", duration_s=DURATION_S, to_companion=gcs)
     ap = with_autopilot(rig, scripted=True)
-    ctrl = rig.controller.inner
-    writer = open_log(tmp_path / "f.mcap", "fly", {"control_hz": 250, "mode": "position", "structure": ctrl.structure},
-                      {"vehicle.toml": rig.vehicle.source_text, "gains.toml": ctrl.gains.source_text}, True)
-    rig.comp.tap = Recorder(writer, True, ctrl)
-    rig.run(10.0)
-    writer.close()
+    fly_logged(rig, tmp_path / "f.mcap", 10.0)
     assert answers[0] == answers[1] == [] and answers[2][0].param_value == 0.800000011920929  # refused: unchanged
     return rig, ap
 
@@ -186,12 +191,7 @@ def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_b
 
     rig = Rig(lockstep=True, scenario="ground", duration_s=1.0, board_duration_s=float("inf"), to_companion=gcs)
     ap = with_autopilot(rig, scripted=False)
-    ctrl = rig.controller.inner
-    writer = open_log(tmp_path / "op.mcap", "fly", {"control_hz": 250, "mode": "position", "structure": ctrl.structure},
-                      {"vehicle.toml": rig.vehicle.source_text, "gains.toml": ctrl.gains.source_text}, True)
-    rig.comp.tap = Recorder(writer, True, ctrl)
-    rig.run(5.0)
-    writer.close()
+    fly_logged(rig, tmp_path / "op.mcap", 5.0)
     ok = mavlink.MAV_RESULT_ACCEPTED
     assert results == [ok, ok, "param", ok, ok, ok] and not script
     assert 2.8 < max(heights) < 3.5 and heights[-1] == 0.0  # 3.35 m measured: 12 % overshoot from idle rotors
