@@ -213,8 +213,9 @@ class Companion:
         self._go(FlightEvent.FAIL)
 
     def abort(self, now_s: float, reason: str) -> None:
-        """Stop from outside (a signal, a closed link): disarm if armed, exit non-zero."""
-        self._begin_disarm(now_s, 1, reason)
+        """Stop from outside (a signal, a closed link): disarm if armed, exit non-zero. An operator's session
+        stopped while idle (disarmed, between flights) ends normally."""
+        self._begin_disarm(now_s, 0 if self.state is FlightState.IDLE else 1, reason)
 
     # --- inputs -------------------------------------------------------------------------------------
 

@@ -202,3 +202,12 @@ def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_b
     out = replay(tmp_path / "op.mcap")
     assert out["gain_changes"] == 3  # a reset at each flight's start, the change in the first
     assert out["compared"] == out["samples"] > 1000 and out["max_abs_diff_rad_s"] == 0.0
+
+
+def test_an_operator_session_stopped_while_idle_ends_normally():
+    rig = Rig(lockstep=True, scenario="ground", duration_s=1.0, board_duration_s=float("inf"))
+    with_autopilot(rig, scripted=False)
+    rig.run(0.5)
+    assert rig.comp.state is FlightState.IDLE
+    rig.comp.abort(rig.t, "interrupted")
+    assert rig.comp.done and rig.comp.exit_code == 0 and rig.comp.summary()["ok"]
