@@ -366,9 +366,13 @@ class Companion:
                 self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
                 return
             if not ap.want_armed:
+                if ap.events:
+                    self._autopilot_events(ap, now_s)
                 self._begin_disarm(now_s, 0, "disarmed by the autopilot")
                 return
             ref = ap.reference(s, t, now_s)
+            if ap.events:
+                self._autopilot_events(ap, now_s)
             if ap.mode is Mode.GROUND:  # armed on the ground: rotors idle until the takeoff, no controller step
                 self._send(s.time_boot_ms, IDLE_RAD_S)
                 return
@@ -404,7 +408,10 @@ class Companion:
     def _apply_gains(self, stamp_ms: int, now_s: float, reset: bool) -> None:
         """Gain changes the autopilot accepted, before the step of the sample stamped ``stamp_ms`` (and
         the controller's reset at an operator flight's first step), into the controller and the log."""
-        taken = self.autopilot.take_gains()
+        ap = self.autopilot
+        if ap.events:
+            self._autopilot_events(ap, now_s)
+        taken = ap.take_gains()
         changes: dict = {}
         if taken is not None:
             gains, changes = taken
@@ -464,12 +471,16 @@ class Companion:
     def _autopilot_poll(self, ap: Autopilot, now_s: float) -> None:
         ap.board_ok = now_s - self.board_hb_s < BOARD_HEARTBEAT_LOST_S
         ap.tick(now_s)
+        if ap.events:
+            self._autopilot_events(ap, now_s)
         if self.state is FlightState.FLYING and not ap.want_armed:
             self._begin_disarm(now_s, 0, "disarmed by the autopilot")
-        if ap.events:
-            for kind, text in ap.events:
-                self._event(now_s, kind, text)
-            ap.events.clear()
+
+    def _autopilot_events(self, ap: Autopilot, now_s: float) -> None:
+        """The autopilot's events into the flight's, in the order they happened."""
+        for kind, text in ap.events:
+            self._event(now_s, kind, text)
+        ap.events.clear()
 
     def summary(self) -> dict:
         st = self.stats
