@@ -362,7 +362,7 @@ def test_reading_selected_topics_still_counts_all(tmp_path):
     part = read_log(tmp_path / "a.mcap", topics=["/nav", "/mavlink/tx"])
     assert set(part.messages) == {"/nav"} and part.raw["rx"] == [] and len(part.raw["tx"]) == 3
     assert part.topic("/nav") == full.topic("/nav")
-    assert part.counts == full.counts and part.counts["/mavlink/rx"] == 4 and part.counts["/events"] == 7
+    assert part.counts == full.counts and part.counts["/mavlink/rx"] == 4 and part.counts["/events"] == 1 + len(EVENT_KINDS)
     assert (part.start_ns, part.end_ns) == (full.start_ns, full.end_ns) == (1_000_000, 30_000_000)
 
 
