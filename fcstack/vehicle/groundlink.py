@@ -111,6 +111,7 @@ class GroundLink:
         self.uid = uid
         self.interval_s: dict[int, float | None] = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
         self._next_s: dict[int, float] = {mid: now_s for mid in DEFAULT_RATES_HZ}
+        self._home_sent = None
         self.counters = {"received": 0, "to_vehicle": 0, "not_for_us": 0, "gcs_heartbeats": 0,
                          "commands_unsupported": 0, "telemetry_sent": 0}
         self._builders = {
@@ -238,6 +239,13 @@ class GroundLink:
             msg = self._builders[mid](status)
             if msg is not None:
                 out.append(msg)
+        if status is not None and status.home_ned_m != self._home_sent:
+            # A new home (set at the arm) is told at once, as PX4 does: clients wait for it (MAVSDK's
+            # health, a takeoff to an altitude above home).
+            self._home_sent = status.home_ned_m
+            home = self._home_position(status)
+            if home is not None and all(type(m).id != M.MAVLINK_MSG_ID_HOME_POSITION for m in out):
+                out.append(home)
         self.counters["telemetry_sent"] += len(out)
         return out
 

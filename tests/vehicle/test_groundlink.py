@@ -237,3 +237,14 @@ def test_euler_from_quat_matches_known_rotations():
     c, s = math.cos(0.2), math.sin(0.2)
     assert euler_from_quat((c, s, 0.0, 0.0)) == pytest.approx((0.4, 0.0, 0.0))
     assert euler_from_quat((c, 0.0, s, 0.0)) == pytest.approx((0.0, 0.4, 0.0))
+
+
+def test_a_new_home_is_sent_at_once():
+    v = StandInVehicle()
+    v.snapshot = Status(home_ned_m=None)
+    g = GroundLink(v, v.status, 0.0, capabilities=0)
+    assert "HOME_POSITION" not in {m.get_type() for m in g.due(0.0)}
+    v.snapshot = Status(home_ned_m=(1.0, 2.0, -0.5))  # armed: home set, long before the 0.5 Hz stream's turn
+    homes = [m for m in g.due(0.1) if m.get_type() == "HOME_POSITION"]
+    assert len(homes) == 1 and (homes[0].x, homes[0].y, homes[0].z) == (1.0, 2.0, -0.5)
+    assert all(m.get_type() != "HOME_POSITION" for m in g.due(0.2))  # once, then at its rate
