@@ -101,7 +101,7 @@ def test_mavsdk_flies_the_ground_scenario_and_the_log_replays_exactly(tmp_path):
             action.land()
             wait_for("landing", lambda: tel.flight_mode() == FlightMode.LAND)
             wait_for("disarmed by touchdown", lambda: not tel.armed(), timeout_s=180.0)
-            assert tel.landed_state() == LandedState.ON_GROUND
+            wait_for("on the ground", lambda: tel.landed_state() == LandedState.ON_GROUND)  # EXTENDED_SYS_STATE, 1 Hz
         except Exception as e:
             fly.signal(signal.SIGTERM)
             _, summary = fly.finish(60)
