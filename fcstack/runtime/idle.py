@@ -42,12 +42,9 @@ class IdleWork:
         if data:
             return data
         deadline = None if timeout_s is None else self._clock() + timeout_s
-        while self._one_piece():
-            data = recv(0.0)
-            if data:
-                return data
-            if deadline is not None and self._clock() >= deadline:
-                return b""
+        data, late = self._work_until_input(deadline)
+        if data or late:
+            return data
         if self._wake is not None and (timeout_s is None or timeout_s > 0.0):
             return self._wait_watching(deadline)
         if deadline is None:
@@ -67,12 +64,21 @@ class IdleWork:
                 data = recv(0.0)
                 if data:
                     return data
-            while self._one_piece():
-                data = recv(0.0)
-                if data:
-                    return data
+            data, late = self._work_until_input(deadline)
+            if data or late or (deadline is not None and self._clock() >= deadline):
+                return data
+
+    def _work_until_input(self, deadline: float | None) -> tuple[bytes, bool]:
+        """Pieces of work until input arrives, the work runs out or the deadline passes: (the input or b"",
+        whether the deadline passed)."""
+        recv = self._t.recv
+        while self._one_piece():
+            data = recv(0.0)
+            if data:
+                return data, False
             if deadline is not None and self._clock() >= deadline:
-                return b""
+                return b"", True
+        return b"", False
 
     def _one_piece(self) -> bool:
         did = False

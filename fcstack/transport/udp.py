@@ -102,14 +102,19 @@ class UdpTransport(Transport):
                 if self._closed:
                     raise LinkClosed(f"{self.name}: link closed") from None
                 raise LinkError(f"{self.name}: receive failed: {exc.strerror or exc}") from None
-            if self._peer is None:
-                self.last_sender = addr
-            elif addr != self._peer:
-                self.dropped_foreign += 1
-                if timeout_s is not None and time.monotonic() >= deadline:
-                    return b""
-                continue
-            return data
+            if self._heard(addr):
+                return data
+            if timeout_s is not None and time.monotonic() >= deadline:
+                return b""
+
+    def _heard(self, addr: tuple) -> bool:
+        """A datagram came from ``addr``: whether to deliver it (a foreign one is dropped and counted)."""
+        if self._peer is None:
+            self.last_sender = addr
+        elif addr != self._peer:
+            self.dropped_foreign += 1
+            return False
+        return True
 
     def fileno(self) -> int:
         self._check_open()
@@ -165,16 +170,16 @@ class UdpClientsTransport(UdpTransport):
         super().__init__(name, sock, None, serves=True)
         self.client_timeout_s = client_timeout_s
         self._clock = clock
-        self._heard: dict[tuple, float] = {}  # address -> when last heard (monotonic s)
+        self._heard_s: dict[tuple, float] = {}  # address -> when last heard (monotonic s)
         self.clients_seen = 0  # clients heard that were not current: new ones, and old ones back after a silence
 
     @property
     def clients(self) -> list[tuple]:
         """The addresses sent to now (heard within the timeout)."""
         limit = self._clock() - self.client_timeout_s
-        for addr in [a for a, t in self._heard.items() if t < limit]:
-            del self._heard[addr]
-        return list(self._heard)
+        for addr in [a for a, t in self._heard_s.items() if t < limit]:
+            del self._heard_s[addr]
+        return list(self._heard_s)
 
     def bind_sender(self) -> None:
         """Every client is served: nothing to bind."""
@@ -197,26 +202,12 @@ class UdpClientsTransport(UdpTransport):
                     continue
                 raise LinkError(f"{self.name}: send failed: {exc.strerror or exc}") from None
 
-    def _recv(self, timeout_s, deadline) -> bytes:
-        sock = self._sock
-        while True:
-            try:
-                data, addr = sock.recvfrom(RECV_SIZE)
-            except BlockingIOError:
-                if not wait_readable(self._poller, timeout_s, deadline, self._wait_fd):
-                    return b""
-                continue
-            except ConnectionRefusedError:
-                continue
-            except OSError as exc:
-                if self._closed:
-                    raise LinkClosed(f"{self.name}: link closed") from None
-                raise LinkError(f"{self.name}: receive failed: {exc.strerror or exc}") from None
-            if addr not in self._heard:
-                self.clients_seen += 1
-            self._heard[addr] = self._clock()
-            self.last_sender = addr
-            return data
+    def _heard(self, addr: tuple) -> bool:
+        if addr not in self._heard_s:
+            self.clients_seen += 1
+        self._heard_s[addr] = self._clock()
+        self.last_sender = addr
+        return True
 
 
 def open_udp_clients(name: str, host: str, port: int) -> UdpClientsTransport:
