@@ -217,8 +217,9 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None, 
         link = open_link(connect)
         t_start = time.monotonic()
         reference = make_reference(sc.trajectory)
+        # As `fcstack fly` flies: the autopilot in its scripted mode, with or without a ground station.
         autopilot = make_autopilot(vehicle, gains, sc.control_hz, origin_from_text(DEFAULT_ORIGIN_TEXT), reference,
-                                   duration_s) if gcs else None
+                                   duration_s)
         out = fly(link, ctrl, reference, duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
