@@ -7,6 +7,7 @@ unsigned and forged ones; a command while disarmed is answered, never ignored.
 from __future__ import annotations
 
 import os
+import signal
 import time
 
 import pytest
@@ -137,3 +138,52 @@ def test_bad_ground_station_options_are_one_line_errors(opts, message):
     with pytest.raises(InputError) as e:
         run_fly(opts)
     assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_bad_input_from_a_plain_ground_station_is_answered_and_changes_nothing(tmp_path):
+    """Operator mode on the ground scenario, pymavlink as the ground station: a takeoff while disarmed, a
+    parameter set to NaN and to an unknown name, a mission item with an unsupported command. Each gets its
+    answer (COMMAND_ACK DENIED, PARAM_VALUE with the unchanged value, MISSION_ACK with the error) and a
+    STATUSTEXT saying why; nothing changes and the vehicle stays disarmed and ready."""
+    port = free_udp_port()
+    m = gcs(f"udpin:127.0.0.1:{port}")
+    try:
+        with Procs() as ps:
+            _, board = ps.sitl(tmp_path, "--scenario", "ground", "--lockstep")
+            fly = ps.start("fly", "--connect", f"udpout:127.0.0.1:{board}", "--gcs", f"udpout:127.0.0.1:{port}",
+                           "--no-log", "--json", "--quiet")
+            collect(m, lambda ms: of(ms, "HEARTBEAT"), timeout_s=60)
+
+            def texts(ms):
+                return " | ".join(x.text for x in of(ms, "STATUSTEXT"))
+
+            m.mav.command_long_send(1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, float("nan"), 0, 0, 5.0)
+            got = collect(m, lambda ms: [a for a in of(ms, "COMMAND_ACK") if a.command == mavlink.MAV_CMD_NAV_TAKEOFF]
+                          and of(ms, "STATUSTEXT"))
+            ack = [a for a in of(got, "COMMAND_ACK") if a.command == mavlink.MAV_CMD_NAV_TAKEOFF][0]
+            assert ack.result == mavlink.MAV_RESULT_DENIED and "takeoff" in texts(got).lower()
+
+            m.mav.param_request_read_send(1, 1, b"POS_O_WN_X", -1)
+            before = collect(m, lambda ms: of(ms, "PARAM_VALUE"))[-1].param_value
+            m.mav.param_set_send(1, 1, b"POS_O_WN_X", float("nan"), mavlink.MAV_PARAM_TYPE_REAL32)
+            got = collect(m, lambda ms: of(ms, "PARAM_VALUE") and of(ms, "STATUSTEXT"))
+            assert of(got, "PARAM_VALUE")[0].param_id == "POS_O_WN_X" and of(got, "PARAM_VALUE")[0].param_value == before
+            m.mav.param_set_send(1, 1, b"NO_SUCH_PARAM", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
+            got = collect(m, lambda ms: "NO_SUCH_PARAM" in texts(ms))
+
+            m.mav.mission_count_send(1, 1, 1, mavlink.MAV_MISSION_TYPE_MISSION)
+            collect(m, lambda ms: of(ms, "MISSION_REQUEST_INT") or of(ms, "MISSION_REQUEST"))
+            m.mav.mission_item_int_send(1, 1, 0, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_DO_SET_SERVO, 1, 1,
+                                        0, 0, 0, 0, 0, 0, 0, mavlink.MAV_MISSION_TYPE_MISSION)
+            got = collect(m, lambda ms: of(ms, "MISSION_ACK"))
+            assert of(got, "MISSION_ACK")[0].type == mavlink.MAV_MISSION_UNSUPPORTED
+
+            hb = collect(m, lambda ms: of(ms, "HEARTBEAT"))
+            assert not of(hb, "HEARTBEAT")[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            fly.signal(signal.SIGTERM)
+            rc, s = fly.finish(30)
+    finally:
+        m.close()
+    assert rc == 130 and s["vehicle"]["mode"] == "disarmed" and s["vehicle"]["flights"] == 0
+    refused = s["vehicle"]["refused"]
+    assert refused.get("command_denied", 0) >= 1 and sum(refused.values()) >= 4, refused
