@@ -32,6 +32,16 @@ def with_autopilot(rig: Rig, scripted: bool, duration_s: float = DURATION_S) -> 
     return ap
 
 
+def fly_logged(rig: Rig, path, until_s: float) -> None:
+    """Run the rig with the companion's flight log written to ``path`` (as ``fly`` writes it)."""
+    ctrl = rig.controller.inner
+    writer = open_log(path, "fly", {"control_hz": 250, "mode": "position", "structure": ctrl.structure},
+                      {"vehicle.toml": rig.vehicle.source_text, "gains.toml": ctrl.gains.source_text}, True)
+    rig.comp.tap = Recorder(writer, True, ctrl)
+    rig.run(until_s)
+    writer.close()
+
+
 def param_set(name: str, value: float):
     return mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
 
@@ -62,12 +72,7 @@ def fly_with_gain_changes(tmp_path):
 
     rig = Rig(lockstep=True, scenario="hover", duration_s=DURATION_S, to_companion=gcs)
     ap = with_autopilot(rig, scripted=True)
-    ctrl = rig.controller.inner
-    writer = open_log(tmp_path / "f.mcap", "fly", {"control_hz": 250, "mode": "position", "structure": ctrl.structure},
-                      {"vehicle.toml": rig.vehicle.source_text, "gains.toml": ctrl.gains.source_text}, True)
-    rig.comp.tap = Recorder(writer, True, ctrl)
-    rig.run(10.0)
-    writer.close()
+    fly_logged(rig, tmp_path / "f.mcap", 10.0)
     assert answers[0] == answers[1] == [] and answers[2][0].param_value == 0.800000011920929  # refused: unchanged
     return rig, ap
 
@@ -154,3 +159,55 @@ def test_a_ground_station_takes_over_a_scripted_flight_smoothly_and_ends_it():
     assert all(abs(after.pos_ned_m[i] - before.pos_ned_m[i] - before.vel_ned_m_s[i] * dt) < 1e-3 for i in range(3))
     assert all(abs(after.vel_ned_m_s[i] - before.vel_ned_m_s[i]) < 0.05 for i in range(3))
     assert refs[-1][0] >= 3500 and len(rig.applied.commands) > 3.4 * 250
+
+
+def test_operator_flights_on_the_ground_scenario_through_the_companion_and_the_board(tmp_path):
+    """The re-armable board on the ground (real contact), the companion and the autopilot over MAVLink bytes in
+    lockstep: arm -> takeoff to 3 m -> gain change -> hold -> land -> disarmed by touchdown -> idle -> arm again
+    -> disarm; the log of both flights replays exactly."""
+    def cmd(command, *p):
+        p = list(p) + [0.0] * (7 - len(p))
+        return mavlink.MAVLink_command_long_message(1, 1, command, 0, *p)
+
+    arm = cmd(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    script = [  # (when, what the ground station sends)
+        (lambda: ap.mode is Mode.DISARMED and rig.comp.state is FlightState.IDLE, arm),
+        (lambda: ap.mode is Mode.GROUND, cmd(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0)),
+        (lambda: ap.mode is Mode.TAKEOFF and heights[-1] > 1.0, param_set("ATT_I_WN_R", 5.5)),
+        (lambda: ap.mode is Mode.HOLD, cmd(mavlink.MAV_CMD_NAV_LAND)),
+        (lambda: ap.mode is Mode.DISARMED and rig.comp.state is FlightState.IDLE, arm),
+        (lambda: ap.mode is Mode.GROUND and rig.comp.state is FlightState.FLYING,
+         cmd(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)),
+    ]
+    results, heights = [], []
+
+    def gcs(datagram, rig):
+        if rig.sample_stamp(datagram) is not None:
+            heights.append(-rig.board.world.state.pos_ned_m[2])
+            if script and script[0][0]():
+                replies = ap.handle(script.pop(0)[1], GCS, rig.t)
+                results.append(replies[0].result if replies else "param")
+        return (datagram,)
+
+    rig = Rig(lockstep=True, scenario="ground", duration_s=1.0, board_duration_s=float("inf"), to_companion=gcs)
+    ap = with_autopilot(rig, scripted=False)
+    fly_logged(rig, tmp_path / "op.mcap", 5.0)
+    ok = mavlink.MAV_RESULT_ACCEPTED
+    assert results == [ok, ok, "param", ok, ok, ok] and not script
+    assert 2.8 < max(heights) < 3.5 and heights[-1] == 0.0  # 3.35 m measured: 12 % overshoot from idle rotors
+    events = [e["text"] for e in rig.comp.stats.events]
+    assert "landed: touchdown detected, disarming" in events
+    assert rig.comp.state is FlightState.IDLE and ap.mode is Mode.DISARMED
+    assert rig.comp.summary()["vehicle"]["flights"] == 2 and rig.board.world.on_ground
+    out = replay(tmp_path / "op.mcap")
+    assert out["gain_changes"] == 3  # a reset at each flight's start, the change in the first
+    assert out["compared"] == out["samples"] > 1000 and out["max_abs_diff_rad_s"] == 0.0
+
+
+def test_an_operator_session_stopped_while_idle_ends_normally():
+    rig = Rig(lockstep=True, scenario="ground", duration_s=1.0, board_duration_s=float("inf"))
+    with_autopilot(rig, scripted=False)
+    rig.run(0.5)
+    assert rig.comp.state is FlightState.IDLE
+    rig.comp.abort(rig.t, "interrupted")
+    assert rig.comp.done and rig.comp.exit_code == 0 and rig.comp.summary()["ok"]
