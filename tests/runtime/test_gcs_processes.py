@@ -1,7 +1,7 @@
 """Ground stations against real ``fcstack sitl`` + ``fcstack fly`` processes, with pymavlink as a plain GCS.
 
 A udpin endpoint serves two clients at once; a signed link answers only signed frames and counts the
-unsigned and forged ones; a command while disarmed is answered, never ignored.
+unsigned and forged ones; bad input while disarmed is answered, never ignored, and changes nothing.
 """
 
 from __future__ import annotations
@@ -56,37 +56,6 @@ def request_version(m):
                             0, 0, 0, 0, 0, 0)
 
 
-def test_udpin_serves_two_ground_stations_at_once(tmp_path):
-    port = free_udp_port()
-    with Procs() as ps:
-        _, board = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "5")
-        fly = ps.fly(board, "--trajectory", "hover", "--duration", "3", "--gcs", f"udpin:127.0.0.1:{port}")
-        fly.wait_line("ground station link udpin", 60)
-        a, b = gcs(f"udpout:127.0.0.1:{port}"), gcs(f"udpout:127.0.0.1:{port}", 245, 190)
-        try:
-            def hello(m):
-                return lambda: m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-
-            got_a = collect(a, lambda ms: of(ms, "HEARTBEAT") and of(ms, "ATTITUDE"), poke=hello(a))
-            got_b = collect(b, lambda ms: of(ms, "HEARTBEAT") and of(ms, "ATTITUDE"), poke=hello(b))
-            # b asks; the answer reaches b (and, relayed as mavlink-router does, a).
-            answers = collect(b, lambda ms: of(ms, "AUTOPILOT_VERSION"), poke=lambda: request_version(b))
-        finally:
-            a.close()
-            b.close()
-        rc, s = fly.finish(30)
-    assert rc == 0 and s["ok"], s["reason"]
-    for got in (got_a, got_b):
-        hb = of(got, "HEARTBEAT")[0]
-        assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
-        assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC)
-    acks = [x for x in of(answers, "COMMAND_ACK") if x.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
-    assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED and acks[0].target_system == 245
-    link = s["gcs"][f"udpin:127.0.0.1:{port}"]
-    assert link["clients_seen"] == 2 and set(link["senders"]) == {"255/190", "245/190"}
-    assert link["gcs_heartbeats"] >= 2
-
-
 @pytest.fixture
 def key_file(tmp_path):
     path = tmp_path / "gcs.key"
@@ -94,37 +63,53 @@ def key_file(tmp_path):
     return path
 
 
-def test_signed_gcs_link_answers_only_signed_frames(tmp_path, key_file):
+def test_udpin_serves_two_signed_ground_stations_and_drops_unsigned_and_forged_frames(tmp_path, key_file):
     port = free_udp_port()
-    signed = gcs(f"udpin:127.0.0.1:{port}")
-    signed.setup_signing(key_file.read_bytes(), sign_outgoing=True)
-    forger = gcs(f"udpout:127.0.0.1:{free_udp_port()}")  # only its encoder is used
-    forger.setup_signing(os.urandom(32), sign_outgoing=True)
-    plain = gcs(f"udpout:127.0.0.1:{free_udp_port()}")
-    try:
-        with Procs() as ps:
-            _, board = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "5")
-            fly = ps.fly(board, "--trajectory", "hover", "--duration", "3", "--gcs", f"udpout:127.0.0.1:{port}",
-                         "--gcs-signing-key", str(key_file))
-            got = collect(signed, lambda ms: of(ms, "HEARTBEAT"))
-            assert all(x.get_msgbuf()[2] & mavlink.MAVLINK_IFLAG_SIGNED for x in got if x.get_type() != "BAD_DATA")
-            # From the link's own address (the vehicle answers it): an unsigned and a forged request first.
+    key = key_file.read_bytes()
+    with Procs() as ps:
+        _, board = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "6")
+        fly = ps.fly(board, "--trajectory", "hover", "--duration", "4", "--gcs", f"udpin:127.0.0.1:{port}",
+                     "--gcs-signing-key", str(key_file))
+        fly.wait_line("ground station link udpin", 60)
+        a, b = gcs(f"udpout:127.0.0.1:{port}"), gcs(f"udpout:127.0.0.1:{port}", 245, 190)
+        forger, plain = gcs(f"udpout:127.0.0.1:{free_udp_port()}"), gcs(f"udpout:127.0.0.1:{free_udp_port()}")
+        for m in (a, b):
+            m.setup_signing(key, sign_outgoing=True)
+        forger.setup_signing(os.urandom(32), sign_outgoing=True)
+        try:
+            def hello(m):
+                return lambda: m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+            got_a = collect(a, lambda ms: of(ms, "HEARTBEAT") and of(ms, "ATTITUDE"), poke=hello(a))
+            got_b = collect(b, lambda ms: of(ms, "HEARTBEAT") and of(ms, "ATTITUDE"), poke=hello(b))
+            # From a's address (a client the vehicle serves): an unsigned and a forged request get nothing.
             for enc in (plain, forger):
                 frame = enc.mav.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                                     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
-                signed.write(frame.pack(enc.mav))
-            time.sleep(0.5)
-            early = collect(signed, lambda ms: len(ms) > 30)
-            got = collect(signed, lambda ms: of(ms, "AUTOPILOT_VERSION"), poke=lambda: request_version(signed))
-            rc, s = fly.finish(30)
-    finally:
-        for m in (signed, forger, plain):
-            m.close()
+                a.write(frame.pack(enc.mav))
+            early = collect(a, lambda ms: len(ms) > 30)
+            # b asks, signed; the answer reaches b (and, relayed to every client as mavlink-router does, a).
+            answers = collect(b, lambda ms: of(ms, "AUTOPILOT_VERSION"), poke=lambda: request_version(b))
+        finally:
+            for m in (a, b, forger, plain):
+                m.close()
+        rc, s = fly.finish(30)
     assert rc == 0 and s["ok"], s["reason"]
-    assert not of(early, "AUTOPILOT_VERSION")  # the unsigned and forged requests got nothing
-    link = s["gcs"][f"udpout:127.0.0.1:{port}"]
+    for got in (got_a, got_b):
+        hb = of(got, "HEARTBEAT")[0]
+        assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
+        assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC)
+        assert all(x.get_msgbuf()[2] & mavlink.MAVLINK_IFLAG_SIGNED for x in got)
+    assert not of(early, "AUTOPILOT_VERSION")
+    acks = [x for x in of(answers, "COMMAND_ACK") if x.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
+    assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED and acks[0].target_system == 245
+    version = of(answers, "AUTOPILOT_VERSION")[0]
+    assert version.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert version.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    link = s["gcs"][f"udpin:127.0.0.1:{port}"]
+    assert link["clients_seen"] == 2 and set(link["senders"]) == {"255/190", "245/190"}
+    assert link["gcs_heartbeats"] >= 2
     assert link["unsigned_rejected"] >= 1 and link["signature_failures"] >= 1
-    assert of(got, "COMMAND_ACK")[0].result == mavlink.MAV_RESULT_ACCEPTED
 
 
 @pytest.mark.parametrize("opts, message", [
@@ -159,14 +144,14 @@ def test_bad_input_from_a_plain_ground_station_is_answered_and_changes_nothing(t
 
             m.mav.command_long_send(1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, float("nan"), 0, 0, 5.0)
             got = collect(m, lambda ms: [a for a in of(ms, "COMMAND_ACK") if a.command == mavlink.MAV_CMD_NAV_TAKEOFF]
-                          and of(ms, "STATUSTEXT"))
+                          and "takeoff" in texts(ms).lower())
             ack = [a for a in of(got, "COMMAND_ACK") if a.command == mavlink.MAV_CMD_NAV_TAKEOFF][0]
             assert ack.result == mavlink.MAV_RESULT_DENIED and "takeoff" in texts(got).lower()
 
             m.mav.param_request_read_send(1, 1, b"POS_O_WN_X", -1)
             before = collect(m, lambda ms: of(ms, "PARAM_VALUE"))[-1].param_value
             m.mav.param_set_send(1, 1, b"POS_O_WN_X", float("nan"), mavlink.MAV_PARAM_TYPE_REAL32)
-            got = collect(m, lambda ms: of(ms, "PARAM_VALUE") and of(ms, "STATUSTEXT"))
+            got = collect(m, lambda ms: of(ms, "PARAM_VALUE") and "POS_O_WN_X" in texts(ms))
             assert of(got, "PARAM_VALUE")[0].param_id == "POS_O_WN_X" and of(got, "PARAM_VALUE")[0].param_value == before
             m.mav.param_set_send(1, 1, b"NO_SUCH_PARAM", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
             got = collect(m, lambda ms: "NO_SUCH_PARAM" in texts(ms))
