@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fcstack import __version__
-from fcstack.app.fly import DEFAULT_PORT
+from fcstack.app.fly import DEFAULT_GCS, DEFAULT_ORIGIN_TEXT, DEFAULT_PORT
 from fcstack.app.realtime import DEFAULT_PRIORITY
 from fcstack.config import GAINS_NAMES, SCENARIO_NAMES
 from fcstack.core.wire import SERIAL_BAUD
@@ -26,13 +26,14 @@ OUT/summary.txt and summary.json, OUT/plots/. `rerun` flies draw INDEX of the ca
 the scalar simulation and writes an MCAP flight log that `fcstack replay` reproduces exactly."""
 
 
-def _add_config(p: argparse.ArgumentParser, scenario: bool = True) -> None:
+def _add_config(p: argparse.ArgumentParser, scenario: bool = True, scenario_default: str | None = None) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the paper's section 4.1 quadrotor)")
     p.add_argument("--gains", metavar="FILE|NAME",
                    help="gains TOML, or a built-in set: paper (Tables 1 and 2, the default) or tracking")
     if scenario:
         p.add_argument("--scenario", metavar="NAME|FILE",
-                       help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file")
+                       help=f"scenario: {', '.join(SCENARIO_NAMES)} or a TOML file"
+                       + (f" (default: {scenario_default})" if scenario_default else ""))
 
 
 def _add_log(p: argparse.ArgumentParser) -> None:
@@ -78,7 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sitl", help="run the bundled plant as a MAVLink board/SITL",
                        description="The bundled quadrotor plant, playing the flight-controller board and the "
                        "navigation unit over MAVLink (docs/PROTOCOL.md). It streams navigation samples, applies motor "
-                       "commands, runs its watchdog and prints a summary at the end.")
+                       "commands, runs its watchdog and prints a summary at the end. Without --scenario: in real time "
+                       "'ground' (at rest on the ground, disarmed, rotors stopped, until interrupted, re-armable: for "
+                       "a companion flown by an operator), in lockstep 'hover' (airborne at hover trim, the run "
+                       "ends at the disarm: for scripted flights). On a scenario with a ground the board can be "
+                       "armed again after a disarm, and keeps the physics running in real time while disarmed.")
     p.add_argument("--listen", default=f"udpin:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
                    help="connection to serve (default: %(default)s; port 0 picks a free one)")
     p.add_argument("--lockstep", action="store_true",
@@ -88,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
     p.add_argument("--ready-file", metavar="FILE", help="write the bound address here once listening")
-    _add_config(p)
+    _add_config(p, scenario_default="ground in real time, hover in lockstep")
     _add_realtime(p)
     _add_log(p)
     _add_view(p)
@@ -100,11 +105,14 @@ def build_parser() -> argparse.ArgumentParser:
                        "udpin:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB0,921600.")
     p.add_argument("--connect", default=f"udpout:127.0.0.1:{DEFAULT_PORT}", metavar="CONN",
                    help="link to the board or SITL (default: %(default)s)")
-    p.add_argument("--trajectory", default="hover", metavar="hover|spiral|FILE",
-                   help="hover: hold the origin; spiral: Case B's path from the first sample after the arm; "
-                   "or a TOML file with a [trajectory] table (default: %(default)s)")
+    p.add_argument("--trajectory", metavar="hover|spiral|FILE",
+                   help="fly this scripted flight (arm, fly, disarm, exit) while ground stations watch and may take "
+                   "over: hover: hold the origin; spiral: Case B's path from the first sample after the arm; or a "
+                   "TOML file with a [trajectory] table. Without --trajectory and --duration fly waits disarmed "
+                   "for an operator on the ground-station links until interrupted; with --duration alone it hovers")
     p.add_argument("--duration", type=float, metavar="S",
-                   help="flight time after the arm (default: 100 s for the spiral, 20 s otherwise)")
+                   help="flight time of the scripted flight after the arm (default: 100 s for the spiral, 20 s "
+                   "otherwise)")
     p.add_argument("--rate", type=int, default=250, metavar="HZ",
                    help="control rate, must match the board's sample rate (default: %(default)s)")
     p.add_argument("--structure", choices=("improved", "traditional"), help="override the gains file's structure")
@@ -117,6 +125,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how long to wait for the board's heartbeat before giving up (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--signing-key", metavar="FILE", help="32-byte MAVLink 2 signing key (raw or 64 hex digits)")
+    gcs = p.add_mutually_exclusive_group()
+    gcs.add_argument("--gcs", action="append", metavar="CONN",
+                     help="a ground-station endpoint, repeatable: udpout:HOST:PORT (QGroundControl, MAVSDK, MAVProxy "
+                     "listening there), udpin:HOST:PORT (serves every client heard in the last 5 s), tcpin:..., "
+                     f"tcp:...; fly is system 1, component 1 there (default: {DEFAULT_GCS})")
+    gcs.add_argument("--no-gcs", action="store_true", help="no ground-station endpoint")
+    p.add_argument("--gcs-signing-key", metavar="FILE",
+                   help="accept only MAVLink 2 frames signed with this key on the ground-station links (and sign "
+                   "ours); unsigned or forged frames are dropped and counted")
+    p.add_argument("--origin", metavar="LAT,LON,ALT",
+                   help="geodetic position of the NED origin, degrees and metres above sea level, for the ground "
+                   f"station's map (default: {DEFAULT_ORIGIN_TEXT}, PX4 SITL's home)")
     _add_config(p, scenario=False)
     _add_realtime(p)
     _add_log(p)
@@ -200,6 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("file", help="MCAP flight log")
     q.add_argument("--tlog", metavar="OUT", help="telemetry log to write (never overwritten)")
     q.add_argument("--csv", metavar="DIR", help="folder for the CSV files")
+    q = lsub.add_parser("gains", help="write the gains in force at the end of a flight as a gains TOML",
+                        description="Write the gains in force at the end of a flight (the logged set with every "
+                        "change made in flight) as a gains TOML file that fly --gains, demo --gains and "
+                        "replay --gains accept.")
+    q.add_argument("file", help="MCAP flight log")
+    q.add_argument("-o", "--out", metavar="FILE", required=True, help="gains TOML to write (never overwritten)")
 
     p = sub.add_parser("replay", help="replay a flight log through the controller and compare",
                        description="Feed the logged navigation samples and references through the controller "

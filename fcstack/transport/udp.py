@@ -102,14 +102,19 @@ class UdpTransport(Transport):
                 if self._closed:
                     raise LinkClosed(f"{self.name}: link closed") from None
                 raise LinkError(f"{self.name}: receive failed: {exc.strerror or exc}") from None
-            if self._peer is None:
-                self.last_sender = addr
-            elif addr != self._peer:
-                self.dropped_foreign += 1
-                if timeout_s is not None and time.monotonic() >= deadline:
-                    return b""
-                continue
-            return data
+            if self._heard(addr):
+                return data
+            if timeout_s is not None and time.monotonic() >= deadline:
+                return b""
+
+    def _heard(self, addr: tuple) -> bool:
+        """A datagram came from ``addr``: whether to deliver it (a foreign one is dropped and counted)."""
+        if self._peer is None:
+            self.last_sender = addr
+        elif addr != self._peer:
+            self.dropped_foreign += 1
+            return False
+        return True
 
     def fileno(self) -> int:
         self._check_open()
@@ -147,3 +152,65 @@ def open_udp_out(name: str, host: str, port: int) -> UdpTransport:
         sock.close()
         raise os_error(name, exc) from None
     return UdpTransport(name, sock, addr, serves=False)
+
+
+CLIENT_TIMEOUT_S = 5.0  # a udpin client not heard from for this long is no longer sent to (as mavlink-router)
+
+
+class UdpClientsTransport(UdpTransport):
+    """udpin for ground stations: serves every address heard in the last ``client_timeout_s`` seconds.
+
+    Each datagram goes to every current client (a relay's broadcast, as mavlink-router and MAVProxy's
+    outputs do); ``last_sender`` is who sent the datagram just received. Until a client speaks, sends are
+    dropped and counted in ``dropped_no_peer``.
+    """
+
+    def __init__(self, name: str, sock: socket.socket, client_timeout_s: float = CLIENT_TIMEOUT_S,
+                 clock=time.monotonic) -> None:
+        super().__init__(name, sock, None, serves=True)
+        self.client_timeout_s = client_timeout_s
+        self._clock = clock
+        self._heard_s: dict[tuple, float] = {}  # address -> when last heard (monotonic s)
+        self.clients_seen = 0  # clients heard that were not current: new ones, and old ones back after a silence
+
+    @property
+    def clients(self) -> list[tuple]:
+        """The addresses sent to now (heard within the timeout)."""
+        limit = self._clock() - self.client_timeout_s
+        for addr in [a for a, t in self._heard_s.items() if t < limit]:
+            del self._heard_s[addr]
+        return list(self._heard_s)
+
+    def bind_sender(self) -> None:
+        """Every client is served: nothing to bind."""
+
+    def release_peer(self) -> None:
+        """Every client is served: nothing to release."""
+
+    def send(self, data: bytes) -> None:
+        self._check_open()
+        clients = self.clients
+        if not clients:
+            self.dropped_no_peer += 1
+            return
+        for addr in clients:
+            try:
+                self._sock.sendto(data, addr)
+            except OSError as exc:
+                if exc.errno in _UDP_SEND_TRANSIENT:
+                    self.dropped_send += 1
+                    continue
+                raise LinkError(f"{self.name}: send failed: {exc.strerror or exc}") from None
+
+    def _heard(self, addr: tuple) -> bool:
+        if addr not in self._heard_s:
+            self.clients_seen += 1
+        self._heard_s[addr] = self._clock()
+        self.last_sender = addr
+        return True
+
+
+def open_udp_clients(name: str, host: str, port: int) -> UdpClientsTransport:
+    """udpin serving every client heard lately (ground stations), not only the first."""
+    plain = open_udp_in(name, host, port)
+    return UdpClientsTransport(name, plain._sock)

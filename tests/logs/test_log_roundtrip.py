@@ -55,6 +55,7 @@ SAMPLES = {
                "q_body_to_ned": [1.0, 0.0, 0.0, 0.0], "omega_body_rad_s": [0.0, 0.0, 0.0],
                "rotor_rad_s": [492.5, 492.5, 492.5, 492.5]},
     "/link": {"rx_messages": 1200, "tx_messages": 600, "rejected": 0, "rtt_ms": 0.4},
+    "/gains": {"time_boot_ms": 8, "changes": {"ATT_I_WN_R": 5.5}, "reset": False, "gains_toml": "name = \"g\"\n"},
 }
 RAW = {"rx": [b"\xfd\x1c\x00\x00\x01\x01\x01\x1f\x00\x00" + bytes(30), b"\xfd\x09"], "tx": [bytes(range(40))]}
 
@@ -361,7 +362,7 @@ def test_reading_selected_topics_still_counts_all(tmp_path):
     part = read_log(tmp_path / "a.mcap", topics=["/nav", "/mavlink/tx"])
     assert set(part.messages) == {"/nav"} and part.raw["rx"] == [] and len(part.raw["tx"]) == 3
     assert part.topic("/nav") == full.topic("/nav")
-    assert part.counts == full.counts and part.counts["/mavlink/rx"] == 4 and part.counts["/events"] == 7
+    assert part.counts == full.counts and part.counts["/mavlink/rx"] == 4 and part.counts["/events"] == 1 + len(EVENT_KINDS)
     assert (part.start_ns, part.end_ns) == (full.start_ns, full.end_ns) == (1_000_000, 30_000_000)
 
 
