@@ -112,6 +112,7 @@ class GroundLink:
         self.interval_s: dict[int, float | None] = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
         self._next_s: dict[int, float] = {mid: now_s for mid in DEFAULT_RATES_HZ}
         self._home_sent = None
+        self._mode_sent: tuple[int, int] | None = None
         self.counters = {"received": 0, "to_vehicle": 0, "not_for_us": 0, "gcs_heartbeats": 0,
                          "commands_unsupported": 0, "telemetry_sent": 0}
         self._builders = {
@@ -239,6 +240,11 @@ class GroundLink:
             msg = self._builders[mid](status)
             if msg is not None:
                 out.append(msg)
+        if status is not None and (status.custom_mode, status.base_mode) != self._mode_sent:
+            # A mode change (or an arm) is told at once, not up to a second later: clients act on the
+            # heartbeat's mode (MAVSDK's offboard keeps streaming only while it reads OFFBOARD there).
+            if all(type(m).id != M.MAVLINK_MSG_ID_HEARTBEAT for m in out):
+                out.append(self._heartbeat(status))
         if status is not None and status.home_ned_m != self._home_sent:
             # A new home (set at the arm) is told at once, as PX4 does: clients wait for it (MAVSDK's
             # health, a takeoff to an altitude above home).
@@ -252,6 +258,7 @@ class GroundLink:
     # --- builders: one message from a status snapshot (None: nothing to say yet) --------------------
 
     def _heartbeat(self, s) -> Any:
+        self._mode_sent = (s.custom_mode, s.base_mode)
         state = M.MAV_STATE_ACTIVE if s.armed else M.MAV_STATE_STANDBY
         if s.armed and not s.nav_ok:
             state = M.MAV_STATE_CRITICAL

@@ -1,7 +1,7 @@
 """The headline flight, from MAVSDK (the ``mavsdk`` wheel and its native library) against real ``fcstack sitl``
 and ``fcstack fly`` processes on the ``ground`` scenario, in lockstep: connect, telemetry, parameters,
-arm -> takeoff to 5 m -> a gain change in flight -> a 4-waypoint mission -> land -> disarmed by touchdown
-detection; then the flight log replays exactly."""
+arm -> takeoff to 5 m -> a gain change in flight -> a 4-waypoint mission -> offboard position setpoints ->
+land -> disarmed by touchdown detection; then the flight log replays exactly."""
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, PositionNedYaw  # noqa: E402
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
@@ -97,6 +98,15 @@ def test_mavsdk_flies_the_ground_scenario_and_the_log_replays_exactly(tmp_path):
             assert progress.total == 4 and progress.current >= 3, progress
             ned = tel.position_velocity_ned().position
             assert math.hypot(ned.north_m, ned.east_m) < 1.0 and abs(ned.down_m + 5.0) < 0.5
+
+            # Offboard: the setpoint streamed (as an offboard client must), the vehicle goes there.
+            offboard = Offboard(system)
+            target = PositionNedYaw(north_m=2.0, east_m=-2.0, down_m=-4.0, yaw_deg=0.0)
+            offboard.set_position_ned(target)
+            offboard.start()
+            wait_for("offboard mode", lambda: tel.flight_mode() == FlightMode.OFFBOARD)
+            wait_for("the offboard setpoint", lambda: (p := tel.position_velocity_ned().position)
+                     and math.dist((p.north_m, p.east_m, p.down_m), (2.0, -2.0, -4.0)) < 0.3)
 
             action.land()
             wait_for("landing", lambda: tel.flight_mode() == FlightMode.LAND)

@@ -248,3 +248,14 @@ def test_a_new_home_is_sent_at_once():
     homes = [m for m in g.due(0.1) if m.get_type() == "HOME_POSITION"]
     assert len(homes) == 1 and (homes[0].x, homes[0].y, homes[0].z) == (1.0, 2.0, -0.5)
     assert all(m.get_type() != "HOME_POSITION" for m in g.due(0.2))  # once, then at its rate
+
+
+def test_a_mode_change_is_told_at_once():
+    v = StandInVehicle()
+    g = GroundLink(v, v.status, 0.0, capabilities=0)
+    assert "HEARTBEAT" in {m.get_type() for m in g.due(0.0)}
+    assert "HEARTBEAT" not in {m.get_type() for m in g.due(0.1)}  # 1 Hz
+    v.snapshot = Status(custom_mode=6 << 16, armed=True, base_mode=M.MAV_MODE_FLAG_SAFETY_ARMED | 1)  # OFFBOARD
+    beats = [m for m in g.due(0.2) if m.get_type() == "HEARTBEAT"]
+    assert len(beats) == 1 and beats[0].custom_mode == 6 << 16
+    assert "HEARTBEAT" not in {m.get_type() for m in g.due(0.3)}
