@@ -242,9 +242,9 @@ class GroundLink:
                 out.append(msg)
         if status is not None and (status.custom_mode, status.base_mode) != self._mode_sent:
             # A mode change (or an arm) is told at once, not up to a second later: clients act on the
-            # heartbeat's mode (MAVSDK's offboard keeps streaming only while it reads OFFBOARD there).
-            if all(type(m).id != M.MAVLINK_MSG_ID_HEARTBEAT for m in out):
-                out.append(self._heartbeat(status))
+            # heartbeat's mode (MAVSDK's offboard keeps streaming only while it reads OFFBOARD there). A
+            # heartbeat built in this batch already set _mode_sent to this status's.
+            out.append(self._heartbeat(status))
         if status is not None and status.home_ned_m != self._home_sent:
             # A new home (set at the arm) is told at once, as PX4 does: clients wait for it (MAVSDK's
             # health, a takeoff to an altitude above home).
