@@ -1,4 +1,4 @@
-"""tlog and CSV export read back by pymavlink; logs of format 1 (committed test data) still read, replay, plot."""
+"""tlog and CSV export read back by pymavlink; logs of formats 1 and 2 (committed test data) still read, replay, plot."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from fcstack.replay import replay
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "logs"
 OLD_FLY, OLD_SITL = DATA / "v1-fly.mcap", DATA / "v1-sitl.mcap"
+V2_FLY, V2_SITL = DATA / "v2-fly.mcap", DATA / "v2-sitl.mcap"  # a 1.5 s lockstep demo written by log format 2
 
 
 def _tlog_counts(path) -> Counter:
@@ -45,7 +46,7 @@ def _log_counts(log) -> Counter:
     return counts
 
 
-@pytest.mark.parametrize("path", [OLD_FLY], ids=["format-1"])
+@pytest.mark.parametrize("path", [OLD_FLY, V2_FLY], ids=["format-1", "format-2"])
 def test_tlog_round_trip_has_the_logs_message_counts(path, tmp_path):
     out = tmp_path / "flight.tlog"
     result = export_tlog(path, out)
@@ -86,6 +87,20 @@ def test_format_1_flight_log_still_reads_and_replays_exactly():
     assert info["format_version"] == "1" and info["channels"]["/nav"]["encoding"] == "json"
     r = replay(OLD_FLY)
     assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
+
+
+def test_format_2_flight_log_still_reads_and_replays_exactly():
+    info = log_info(V2_FLY)
+    assert info["format_version"] == "2" and info["channels"]["/nav"]["encoding"] == "protobuf"
+    r = replay(V2_FLY)
+    assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
+
+
+def test_format_2_sitl_log_still_plots_its_true_state(tmp_path):
+    pytest.importorskip("matplotlib")
+    sitl = read_log(V2_SITL)
+    assert sitl.info["format_version"] == "2" and len(sitl.topic("/truth")) >= 370
+    assert any(f.name == "summary.png" for f in plot_log(V2_SITL, tmp_path))
 
 
 def test_a_replay_written_from_a_format_1_log_is_format_2_and_exact(tmp_path):
