@@ -10,8 +10,15 @@ serialized ``FileDescriptorSet``, as MCAP's protobuf profile asks.
 
 ``double`` where replay needs the exact value (navigation samples, references, commanded speeds);
 ``float`` (float32) where only plots and summaries look (controller internals, the true state,
-measured speeds), and there cut to ``FLOAT_BITS`` mantissa bits (relative error below 2^-15, 4.5
-significant digits): the zeroed low bits compress away, which halves what those channels cost.
+measured speeds), and there cut to ``FLOAT_BITS`` mantissa bits (controller internals 11: relative
+error below 2^-11, 3.3 significant digits, finer than any plot; the true state and measured speeds 15):
+the zeroed low bits compress away.
+
+The raw MAVLink channels hold ``MavlinkBatch`` messages since log format 3: up to ``RAW_BATCH``
+datagrams (or serial chunks) each with its own log time, as an offset from the message's. One
+message per datagram (``MavlinkBytes``, format 2) cost 31 bytes of MCAP record and 16 of message
+index each, more than a compressed datagram itself; nobody plots raw bytes, so batching them costs
+the viewers nothing.
 """
 
 from __future__ import annotations
@@ -26,8 +33,17 @@ FILE_NAME = "fcstack/log.proto"
 
 _F = descriptor_pb2.FieldDescriptorProto
 # kind -> (protobuf type, struct code, wire type of a scalar)
-FLOAT_BITS = 15  # of float32's 23 mantissa bits: the low byte is zeroed (truncation: |error| < 2^-15 relative)
-_FLOAT_MASK = (0xFFFFFFFF << (23 - FLOAT_BITS)) & 0xFFFFFFFF
+# Mantissa bits kept of float32's 23 (truncation: |error| < 2^-bits relative), per message; 15 unless named.
+FLOAT_BITS = {"Control": 11}
+_DEFAULT_FLOAT_BITS = 15
+
+
+def float_bits(message: str) -> int:
+    return FLOAT_BITS.get(message, _DEFAULT_FLOAT_BITS)
+
+
+def _float_mask(bits: int) -> int:
+    return (0xFFFFFFFF << (23 - bits)) & 0xFFFFFFFF
 _KINDS = {
     "double": (_F.TYPE_DOUBLE, "d", 1),
     "float": (_F.TYPE_FLOAT, "f", 5),
@@ -72,7 +88,9 @@ MESSAGES: dict[str, tuple[Field, ...]] = {
     "Truth": (_STAMP, _d("t_s"), _f("pos_ned_m", 3), _f("vel_ned_m_s", 3), _f("q_body_to_ned", 4),
               _f("omega_body_rad_s", 3), _f("rotor_rad_s", 4)),
 }
-MAVLINK_MESSAGE = "MavlinkBytes"  # one field: bytes data = 1 (a datagram or a serial chunk)
+MAVLINK_MESSAGE = "MavlinkBytes"  # one field: bytes data = 1 (a datagram or a serial chunk); format 2
+MAVLINK_BATCH = "MavlinkBatch"  # repeated bytes data = 1; packed sint64 time_offset_ns = 2 (from log time)
+RAW_BATCH = 64  # datagrams per MavlinkBatch at most (a flush writes a shorter one)
 
 
 def _file_descriptor() -> descriptor_pb2.FileDescriptorProto:
@@ -87,6 +105,10 @@ def _file_descriptor() -> descriptor_pb2.FileDescriptorProto:
                 fp.options.packed = True
     raw = fd.message_type.add(name=MAVLINK_MESSAGE)
     raw.field.add(name="data", number=1, type=_F.TYPE_BYTES, label=_F.LABEL_OPTIONAL)
+    batch = fd.message_type.add(name=MAVLINK_BATCH)
+    batch.field.add(name="data", number=1, type=_F.TYPE_BYTES, label=_F.LABEL_REPEATED)
+    offsets = batch.field.add(name="time_offset_ns", number=2, type=_F.TYPE_SINT64, label=_F.LABEL_REPEATED)
+    offsets.options.packed = True
     return fd
 
 
@@ -128,6 +150,7 @@ class Encoder:
 
     def __init__(self, message: str):
         self.name = full_name(message)
+        self._mask = _float_mask(float_bits(message))
         self._fields = {f.name: (number, f) for number, f in enumerate(MESSAGES[message], start=1)}
         self._order = tuple(self._fields)
         self._any = frozenset(f.name for f in MESSAGES[message] if f.count == ANY)  # quaternion or Euler errors
@@ -216,7 +239,7 @@ class Encoder:
             for offset, count in float_at:
                 for i in range(count):
                     shift = 8 * (offset + 4 * i)
-                    mask &= ~((0xFFFFFFFF & ~_FLOAT_MASK) << shift)
+                    mask &= ~((0xFFFFFFFF & ~self._mask) << shift)
         steps = tuple(steps)
         return self._compiled(steps, packer), steps, mask
 
@@ -231,8 +254,22 @@ def _varint(n: int) -> tuple[int, ...]:
 
 
 def mavlink_bytes(data: bytes) -> bytes:
-    """``MavlinkBytes{data}``: field 1, length-delimited."""
+    """``MavlinkBytes{data}``: field 1, length-delimited (log format 2)."""
     return bytes((0x0A, *_varint(len(data)))) + data
+
+
+def mavlink_batch(first_ns: int, frames: list[tuple[int, bytes]]) -> bytes:
+    """``MavlinkBatch`` of (log time ns, bytes) pairs; offsets from ``first_ns``, zigzag varints."""
+    parts = []
+    offsets = bytearray()
+    for t, data in frames:
+        parts.append(bytes((0x0A, *_varint(len(data)))))
+        parts.append(data)
+        d = t - first_ns
+        offsets += bytes(_varint((d << 1) ^ (d >> 63) if d < 0 else d << 1))
+    parts.append(bytes((0x12, *_varint(len(offsets)))))
+    parts.append(bytes(offsets))
+    return b"".join(parts)
 
 
 # -- reading ------------------------------------------------------------------------------------------

@@ -198,22 +198,56 @@ def _undecodable(data) -> dict:
     return {"undecodable": bytes(data).hex()}
 
 
+def _count(log: FlightLog, topic: str, first: int, last: int, n: int = 1) -> None:
+    log.counts[topic] = log.counts.get(topic, 0) + n
+    span = log.spans.get(topic)
+    log.spans[topic] = (first, last) if span is None else (min(span[0], first), max(span[1], last))
+    if log.start_ns is None or first < log.start_ns:
+        log.start_ns = first
+    if log.end_ns is None or last > log.end_ns:
+        log.end_ns = last
+
+
+def _add_batch(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> bool:
+    """A format 3 raw channel's ``MavlinkBatch``: every datagram counted and kept with its own log time.
+    False if the message is not one (format 2's ``MavlinkBytes``, or another schema)."""
+    schema = decoders.schemas.get(channel.schema_id)
+    if schema is None or schema.name != proto.full_name(proto.MAVLINK_BATCH):
+        return False
+    cls = decoders.message_class(channel)
+    t = message.log_time
+    try:
+        if cls is None:
+            raise DecodeError("no protobuf schema for the channel")
+        batch = cls.FromString(bytes(message.data))
+        if len(batch.time_offset_ns) != len(batch.data):
+            raise DecodeError("as many times as datagrams")
+        times = [t + d for d in batch.time_offset_ns]
+    except (DecodeError, ValueError, RecursionError):
+        _count(log, channel.topic, t, t)  # a damaged batch: counted as one message, its bytes not passed on
+        return True
+    if not times:
+        return True
+    _count(log, channel.topic, min(times), max(times), len(times))
+    if wanted is None or channel.topic in wanted:
+        direction = _DIRECTION_OF[channel.topic]
+        log.raw[direction].extend(RawFrame(ti, direction, bytes(d)) for ti, d in zip(times, batch.data))
+    return True
+
+
 def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted, decoders) -> None:
     channel = channels.get(message.channel_id)
     if channel is None:
         return  # a message before its channel record: not written by a valid MCAP writer
     topic = channel.topic
+    direction = _DIRECTION_OF.get(topic)
+    if direction is not None and channel.message_encoding == "protobuf" and _add_batch(
+            log, channel, message, wanted, decoders):
+        return
     t = message.log_time
-    log.counts[topic] = log.counts.get(topic, 0) + 1
-    span = log.spans.get(topic)
-    log.spans[topic] = (t, t) if span is None else (min(span[0], t), max(span[1], t))
-    if log.start_ns is None or t < log.start_ns:
-        log.start_ns = t
-    if log.end_ns is None or t > log.end_ns:
-        log.end_ns = t
+    _count(log, topic, t, t)
     if wanted is not None and topic not in wanted:
         return
-    direction = _DIRECTION_OF.get(topic)
     encoding = channel.message_encoding
     if encoding == "json":
         try:

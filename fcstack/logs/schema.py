@@ -12,12 +12,13 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | ``/truth`` | protobuf ``fcstack.Truth`` | the true plant state (float32), SITL logs |
 | ``/link`` | json | link counters (received, sent, dropped, rejected, ...): an object of numbers |
 | ``/events`` | json | kind (arm, disarm, watchdog, rejected, info, error), text, fields |
-| ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes received, one datagram or serial read chunk per message |
-| ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes sent, one datagram or serial write per message |
+| ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBatch`` | raw bytes received: datagrams or serial read chunks, each with its log time |
+| ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBatch`` | raw bytes sent: datagrams or serial writes, each with its log time |
 | ``/foxglove/*`` | protobuf ``foxglove.*`` | FrameTransform, PoseInFrame, SceneUpdate, Log (see ``fcstack.logs.scene``) |
 
 Log time is UTC (ns since the Unix epoch) in every mode; the simulated or board time is the
-``time_boot_ms`` (and ``t_s``) field. Format 1 logs (JSON high-rate channels, ``mavlink2`` raw
+``time_boot_ms`` (and ``t_s``) field. Format 2 logs (one ``fcstack.MavlinkBytes`` message per datagram,
+/control with 15 mantissa bits) and format 1 logs (JSON high-rate channels, ``mavlink2`` raw
 channels, lockstep log time from 0) still read. JSON has no NaN: non-finite numbers there are ``null``.
 Concatenating one raw channel's payloads in log-time order gives the byte stream for any MAVLink parser.
 
@@ -38,7 +39,9 @@ from dataclasses import dataclass
 from fcstack.logs import proto, scene
 
 FORMAT_NAME = "fcstack-flight-log"
-FORMAT_VERSION = 2  # 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
+FORMAT_VERSION = 3
+# 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
+# 2: protobuf channels, one MavlinkBytes message per datagram; 3: MavlinkBatch raw messages
 PROFILE = ""  # no registered MCAP profile covers JSON plus raw MAVLink channels
 
 META_FCSTACK = "fcstack"
@@ -117,8 +120,8 @@ CHANNELS: tuple[ChannelSpec, ...] = (
     _proto("/truth", "Truth", "true plant state (SITL and board emulator)"),
     ChannelSpec("/link", "json", "fcstack.Link", _LINK, "link counters"),
     ChannelSpec("/events", "json", "fcstack.Event", _EVENTS, "arm, disarm, watchdog, rejected, info, error"),
-    _proto(RAW_TOPICS["rx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes received"),
-    _proto(RAW_TOPICS["tx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes sent"),
+    _proto(RAW_TOPICS["rx"], proto.MAVLINK_BATCH, "raw MAVLink 2 bytes received"),
+    _proto(RAW_TOPICS["tx"], proto.MAVLINK_BATCH, "raw MAVLink 2 bytes sent"),
     _foxglove(scene.TOPIC_TF, scene.TOPICS[scene.TOPIC_TF], "frames world->ned, ned->base_link, ned->reference"),
     _foxglove(scene.TOPIC_POSE, scene.TOPICS[scene.TOPIC_POSE], "vehicle pose in ned (50 Hz)"),
     _foxglove(scene.TOPIC_REFERENCE_POSE, scene.TOPICS[scene.TOPIC_REFERENCE_POSE], "reference pose in ned (50 Hz)"),

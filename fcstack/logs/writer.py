@@ -31,7 +31,7 @@ from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.proto import Encoder, mavlink_bytes
+from fcstack.logs.proto import RAW_BATCH, Encoder, mavlink_batch
 from fcstack.logs.scene import FoxgloveScene
 from fcstack.logs.schema import (
     CHANNELS,
@@ -122,6 +122,7 @@ class FlightLogWriter:
         self._scene = FoxgloveScene() if foxglove else None
         self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events")} if foxglove else {}
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
+        self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
         self._queue: deque = deque()
@@ -302,6 +303,7 @@ class FlightLogWriter:
             self._lock.release()
 
     def _flush(self, now: float) -> None:
+        self._put_batches()
         self._mcap.flush()
         self._file.check()
         self._flushed = self._written
@@ -320,6 +322,7 @@ class FlightLogWriter:
                 self._stop.wait(self._poll_s)
             with self._lock:
                 self._drain()
+                self._put_batches()
                 self._write_summary_event()
                 self._mcap.close()
                 self._file.check()
@@ -332,7 +335,8 @@ class FlightLogWriter:
         detail = (exc.strerror or exc) if isinstance(exc, OSError) else exc
         self._error = f"writing {self.path} failed: {type(exc).__name__}: {detail}"
         # What the MCAP writer buffered since its last good flush is lost with the file: count it so.
-        self._lost_buffered = self._written - self._flushed
+        self._lost_buffered = self._written - self._flushed + sum(len(f) for f in self._batches.values())
+        self._batches = {c: [] for c in self._batches}
         self._written = self._flushed
         self._limit = 0  # from now on every write() is counted as dropped, nothing piles up
         with contextlib.suppress(Exception):
@@ -370,7 +374,8 @@ class FlightLogWriter:
             elif cid in self._json:
                 data = to_json_bytes(obj, self._float_digits)
             else:
-                data = mavlink_bytes(_as_bytes(obj))
+                self._batch(cid, log_time_ns, _as_bytes(obj))
+                return
         except (TypeError, ValueError, OverflowError, RecursionError, KeyError) as exc:
             self._encode_errors += 1
             if self._encode_errors <= _MAX_ERROR_EVENTS:
@@ -405,10 +410,27 @@ class FlightLogWriter:
         self._own_event("error", f"{self._topic_of[cid]}: keys not in the {encoder.name} schema were not logged: "
                         + ", ".join(names), {"topic": self._topic_of[cid], "keys": names}, when)
 
-    def _put(self, cid: int, log_time_ns: int, data: bytes) -> None:
+    def _put(self, cid: int, log_time_ns: int, data: bytes, count: int = 1) -> None:
         self._logs[cid](data, log_time_ns)
-        self._written += 1
+        self._written += count
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
+
+    def _batch(self, cid: int, log_time_ns: int, data: bytes) -> None:
+        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush."""
+        frames = self._batches[cid]
+        frames.append((log_time_ns, data))
+        if len(frames) >= RAW_BATCH:
+            self._put_batch(cid, frames)
+
+    def _put_batch(self, cid: int, frames: list[tuple[int, bytes]]) -> None:
+        first = min(t for t, _ in frames)
+        self._batches[cid] = []
+        self._put(cid, first, mavlink_batch(first, frames), len(frames))
+
+    def _put_batches(self) -> None:
+        for cid, frames in self._batches.items():
+            if frames:
+                self._put_batch(cid, frames)
 
     def _own_event(self, kind: str, text: str, fields: dict, log_time_ns: int | None = None) -> None:
         body = {"kind": kind, "text": text, "fields": fields}

@@ -14,6 +14,7 @@ from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import LogError, log_info, read_log
 from fcstack.logs.export import export_csv, export_tlog
+from fcstack.logs.schema import FORMAT_VERSION
 from fcstack.replay import replay
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "logs"
@@ -103,11 +104,11 @@ def test_format_2_sitl_log_still_plots_its_true_state(tmp_path):
     assert any(f.name == "summary.png" for f in plot_log(V2_SITL, tmp_path))
 
 
-def test_a_replay_written_from_a_format_1_log_is_format_2_and_exact(tmp_path):
+def test_a_replay_written_from_a_format_1_log_is_the_current_format_and_exact(tmp_path):
     out = tmp_path / "again.mcap"
     replay(OLD_FLY, out_path=out)
     log = read_log(out)
-    assert log.info["format_version"] == "2" and log.channels["/nav"] == "protobuf"
+    assert log.info["format_version"] == str(FORMAT_VERSION) and log.channels["/nav"] == "protobuf"
     assert log.start_ns > 1.7e18  # UTC, not seconds since the first sample
     again = replay(out)
     assert again["samples"] == 376 and again["max_abs_diff_rad_s"] == 0.0
@@ -134,7 +135,7 @@ def demo(tmp_path_factory):
 def test_new_flight_log_exports_a_tlog_with_its_counts_and_replays_exactly(demo, tmp_path):
     out, started_ns = demo
     flight = read_log(out / "flight.mcap")
-    assert flight.channels["/mavlink/rx"] == "protobuf" and flight.info["format_version"] == "2"
+    assert flight.channels["/mavlink/rx"] == "protobuf" and flight.info["format_version"] == str(FORMAT_VERSION)
     assert started_ns <= flight.start_ns <= started_ns + 60 * 10**9  # log time is UTC in lockstep too
     export_tlog(out / "flight.mcap", tmp_path / "f.tlog")
     counts = _tlog_counts(tmp_path / "f.tlog")

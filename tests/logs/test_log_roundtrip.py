@@ -116,7 +116,7 @@ def test_metadata_and_attachments_read_back(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
     own = log.metadata["fcstack"]
-    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "2"
+    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "3"
     assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
     assert own["command_line"] == "fcstack fly x"
     assert own["version"]
@@ -375,13 +375,15 @@ def test_a_complete_log_is_indexed_for_seeking_readers_and_decodes_with_mcap_pro
         summary = reader.get_summary()
         topics = {c.id: c.topic for c in summary.channels.values()}
         counts = {topics[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
-        assert counts == read_log(tmp_path / "a.mcap").counts
+        ours = read_log(tmp_path / "a.mcap").counts
+        # The raw channels batch their datagrams (MavlinkBatch): one MCAP message here, every datagram counted
+        assert counts == {**ours, "/mavlink/rx": 1, "/mavlink/tx": 1} and ours["/mavlink/rx"] == 4
         assert {s.encoding for s in summary.schemas.values()} == {"jsonschema", "protobuf"}
         nav = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/nav"])]
         assert list(nav[0].pos_ned_m) == SAMPLES["/nav"]["pos_ned_m"] and len(nav) == 4
         assert nav[-1].time_boot_ms == 4 and list(nav[-1].omega_body_rad_s) == [0.01, -0.02, 0.03]
-        raw = [m.data for _, _, _, m in reader.iter_decoded_messages(topics=["/mavlink/tx"])]
-        assert raw == [RAW["tx"][0]] * 3
+        raw = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/mavlink/tx"])]
+        assert [list(m.data) for m in raw] == [[RAW["tx"][0]] * 3] and len(raw[0].time_offset_ns) == 3
         assert {m.name for m in reader.iter_metadata()} == {"fcstack", "vehicle", "gains"}
         assert {a.name for a in reader.iter_attachments()} == set(ATTACHMENTS)
 
@@ -407,3 +409,22 @@ def test_reference_derivatives_and_desaturation_cuts_are_logged_and_replay_exact
     assert log.topic("/control")[500].data["desat_cut_counts"] == [0, 0, 0]
     r = replay(tmp_path / "t.mcap")
     assert r["compared"] == 1001 and r["max_abs_diff_rad_s"] == 0.0
+
+
+def test_raw_datagrams_are_batched_and_read_back_each_with_its_own_time(tmp_path):
+    from mcap.reader import make_reader
+
+    from fcstack.logs.proto import RAW_BATCH
+
+    n = 2 * RAW_BATCH + 5
+    frames = [(1_000_000 + 3_999 * k, bytes([k % 256]) * (1 + k % 40)) for k in range(n)]
+    with FlightLogWriter(tmp_path / "b.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for t, data in frames:
+            w.write_raw("rx", t, data)
+    log = read_log(tmp_path / "b.mcap")
+    assert [(f.log_time_ns, f.data) for f in log.raw["rx"]] == frames
+    assert log.counts["/mavlink/rx"] == n and log.spans["/mavlink/rx"] == (frames[0][0], frames[-1][0])
+    with open(tmp_path / "b.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    rx = next(c.id for c in summary.channels.values() if c.topic == "/mavlink/rx")
+    assert summary.statistics.channel_message_counts[rx] == 3  # two full batches and the rest at close
