@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -179,6 +180,7 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) 
         connect = "udpout:" + ready.read_text().strip()
         link = open_link(connect)
         t_start = time.monotonic()
+        cpu0 = time.process_time()
         out = fly(link, ctrl, make_reference(sc.trajectory), duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
@@ -187,7 +189,11 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None) 
         # Wall time of the flight itself: from the arm to the end, not the start-up before it.
         ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
         out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
+        out["companion_cpu_s"] = time.process_time() - cpu0  # the loop and the log writer's thread
+        children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc.communicate(timeout=30)
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out["sitl_cpu_s"] = (children.ru_utime + children.ru_stime) - (children0.ru_utime + children0.ru_stime)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -200,45 +206,71 @@ def _median(xs: list[float]) -> float:
     return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
 
 
+def _spread(xs: list[float], digits: int = 3) -> dict:
+    return {"median": round(_median(xs), digits), "min": round(min(xs), digits), "max": round(max(xs), digits),
+            "runs": [round(x, digits) for x in xs]}
+
+
 def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
-    """Flights with and without a log, alternated in ``pairs`` so load changes hit both alike (medians)."""
+    """Flights with and without a log, alternated in ``pairs`` (lockstep, then real time) so that load
+    changes hit both alike; medians, and the spread over the pairs.
+
+    On a machine whose cores are all busy the lockstep factor follows the CPU time a simulated second
+    takes (both processes), not the logging's place in the loop: ``cpu_ratio`` (without / with, per
+    pair) is that figure, and holds under load where the wall-clock ratio scatters."""
     res = {}
-    plain, logged, sizes = [], [], []
+    plain, logged, sizes, rt_plain, rt_logged = [], [], [], [], []
+    load = [round(os.getloadavg()[0], 2)]
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(pairs):
             plain.append(_flight(True, "case-b", duration_s, None))
             path = Path(tmp) / f"bench-{k}.mcap"
             logged.append(_flight(True, "case-b", duration_s, path))
             sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
-        rt_plain = _flight(False, "hover", rt_duration_s, None)
-        rt_logged = _flight(False, "hover", rt_duration_s, Path(tmp) / "bench-rt.mcap")
+            rt_plain.append(_flight(False, "hover", rt_duration_s, None))
+            rt_logged.append(_flight(False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap"))
+            load.append(round(os.getloadavg()[0], 2))
     factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
     factor_log = [f["sim_time_s"] / f["wall_s"] for f in logged]
     ratios = [b / a for a, b in zip(factor, factor_log)]
+
+    def cpu_per_sim_s(f: dict) -> float:
+        return (f["companion_cpu_s"] + f["sitl_cpu_s"]) / max(f["sim_time_s"], 1e-9)
+
+    cpu_ratios = [cpu_per_sim_s(a) / cpu_per_sim_s(b) for a, b in zip(plain, logged)]
+    p99 = [f["latency_us"]["p99"] for f in rt_plain]
+    p99_log = [f["latency_us"]["p99"] for f in rt_logged]
+    p99_ratios = [b / a for a, b in zip(p99, p99_log)]
     res["lockstep"] = {
         "sim_s": plain[0]["sim_time_s"], "wall_s": round(_median([f["wall_s"] for f in plain]), 3),
         "real_time_factor": round(_median(factor), 2), "real_time_factors": [round(x, 2) for x in factor],
+        "cpu_s_per_sim_s": round(_median([cpu_per_sim_s(f) for f in plain]), 4),
         "latency_us": plain[len(plain) // 2]["latency_us"], "ok": all(f["ok"] for f in plain),
     }
     res["lockstep_logged"] = {
         "real_time_factor": round(_median(factor_log), 2), "real_time_factors": [round(x, 2) for x in factor_log],
+        "cpu_s_per_sim_s": round(_median([cpu_per_sim_s(f) for f in logged]), 4),
         "latency_us": logged[len(logged) // 2]["latency_us"], "ok": all(f["ok"] for f in logged),
         "log_bytes_per_flight_minute": round(_median(sizes)),
     }
     p50, p50_log = res["lockstep"]["latency_us"]["p50"], res["lockstep_logged"]["latency_us"]["p50"]
-    rt_p99, rt_p99_log = rt_plain["latency_us"]["p99"], rt_logged["latency_us"]["p99"]
     res["logging_overhead"] = {
         "latency_p50_added_us": round(p50_log - p50, 1),
         "fraction_of_250hz_period_p50": round((p50_log - p50) / 4000.0, 4),
         "real_time_factor_ratio": round(_median(ratios), 3),  # lockstep, with / without logging
-        "real_time_factor_ratios": [round(x, 3) for x in ratios],
-        "real_time_latency_p99_us": {"without": round(rt_p99, 1), "with": round(rt_p99_log, 1)},
-        "real_time_latency_p99_ratio": round(rt_p99_log / rt_p99, 3),
+        "real_time_factor_ratios": _spread(ratios),
+        "cpu_ratio": _spread(cpu_ratios),  # lockstep CPU time per simulated second, without / with
+        "real_time_latency_p99_us": {"without": round(_median(p99), 1), "with": round(_median(p99_log), 1)},
+        "real_time_latency_p99_ratio": round(_median(p99_ratios), 3),
+        "real_time_latency_p99_ratios": _spread(p99_ratios),
+        "pairs": pairs, "load_average_1min": load,
     }
-    res["real_time"] = {"sim_s": rt_plain["sim_time_s"], "latency_us": rt_plain["latency_us"],
-                        "period_jitter_us": rt_plain.get("period_jitter_us"), "ok": rt_plain["ok"]}
-    res["real_time_logged"] = {"sim_s": rt_logged["sim_time_s"], "latency_us": rt_logged["latency_us"],
-                               "period_jitter_us": rt_logged.get("period_jitter_us"), "ok": rt_logged["ok"]}
+    mid = len(rt_plain) // 2
+    res["real_time"] = {"sim_s": rt_plain[mid]["sim_time_s"], "latency_us": rt_plain[mid]["latency_us"],
+                        "period_jitter_us": rt_plain[mid].get("period_jitter_us"), "ok": all(f["ok"] for f in rt_plain)}
+    res["real_time_logged"] = {"sim_s": rt_logged[mid]["sim_time_s"], "latency_us": rt_logged[mid]["latency_us"],
+                               "period_jitter_us": rt_logged[mid].get("period_jitter_us"),
+                               "ok": all(f["ok"] for f in rt_logged)}
     return res
 
 
@@ -266,7 +298,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
-    out.update(bench_loop(5.0 if quick else 30.0, 3.0 if quick else 20.0, 1 if quick else 3))
+    out.update(bench_loop(5.0 if quick else 20.0, 3.0 if quick else 10.0, 2 if quick else 5))
     out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
     if soak_s > 0:
         out["memory_soak"] = bench_memory(soak_s)
