@@ -88,6 +88,9 @@ MESSAGES: dict[str, tuple[Field, ...]] = {
     "Truth": (_STAMP, _d("t_s"), _f("pos_ned_m", 3), _f("vel_ned_m_s", 3), _f("q_body_to_ned", 4),
               _f("omega_body_rad_s", 3), _f("rotor_rad_s", 4)),
 }
+# One control step in one message (log format 3): each part a message of its own above, field n = part n.
+STEP_MESSAGE = "Step"
+STEP_PARTS = (("nav", "Nav"), ("reference", "Reference"), ("control", "Control"), ("motor_cmd", "MotorCmd"))
 MAVLINK_MESSAGE = "MavlinkBytes"  # one field: bytes data = 1 (a datagram or a serial chunk); format 2
 MAVLINK_BATCH = "MavlinkBatch"  # repeated bytes data = 1; packed sint64 time_offset_ns = 2 (from log time)
 RAW_BATCH = 64  # datagrams per MavlinkBatch at most (a flush writes a shorter one)
@@ -103,6 +106,10 @@ def _file_descriptor() -> descriptor_pb2.FileDescriptorProto:
                                label=_F.LABEL_REPEATED if f.count else _F.LABEL_OPTIONAL)
             if f.count:
                 fp.options.packed = True
+    step = fd.message_type.add(name=STEP_MESSAGE)
+    for number, (part, message) in enumerate(STEP_PARTS, start=1):
+        step.field.add(name=part, number=number, type=_F.TYPE_MESSAGE, type_name=f".{PACKAGE}.{message}",
+                       label=_F.LABEL_OPTIONAL)
     raw = fd.message_type.add(name=MAVLINK_MESSAGE)
     raw.field.add(name="data", number=1, type=_F.TYPE_BYTES, label=_F.LABEL_OPTIONAL)
     batch = fd.message_type.add(name=MAVLINK_BATCH)
@@ -242,6 +249,31 @@ class Encoder:
                     mask &= ~((0xFFFFFFFF & ~self._mask) << shift)
         steps = tuple(steps)
         return self._compiled(steps, packer), steps, mask
+
+
+class StepEncoder:
+    """Packs a step, a tuple of the parts' mappings in ``STEP_PARTS`` order (None: part left out), into
+    one ``Step`` message: each part packed by its own ``Encoder``, as a length-delimited field."""
+
+    def __init__(self):
+        self.name = full_name(STEP_MESSAGE)
+        self._parts = tuple((bytes((number << 3 | 2,)), part, Encoder(message))
+                            for number, (part, message) in enumerate(STEP_PARTS, start=1))
+        self.unknown: set[str] = set()
+
+    def encode(self, parts) -> bytes:
+        if len(parts) != len(self._parts):
+            raise ValueError(f"{self.name} takes {len(self._parts)} parts, got {len(parts)}")
+        out = []
+        for (tag, name, encoder), obj in zip(self._parts, parts):
+            if obj is None:
+                continue
+            data = encoder.encode(obj)
+            if encoder.unknown:
+                self.unknown.update(f"{name}.{k}" for k in encoder.unknown)
+                encoder.unknown.clear()
+            out.append(tag + bytes(_varint(len(data))) + data)
+        return b"".join(out)
 
 
 def _varint(n: int) -> tuple[int, ...]:

@@ -26,6 +26,8 @@ from fcstack.logs.schema import (
     FORMAT_VERSION,
     META_FCSTACK,
     RAW_TOPICS,
+    STEP_TOPIC,
+    STEP_TOPICS,
 )
 from fcstack.logs.validate import check_record
 
@@ -235,11 +237,41 @@ def _add_batch(log: FlightLog, channel: Channel, message: Message, wanted, decod
     return True
 
 
+def _add_step(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> None:
+    """A ``/step`` message (format 3): its parts become records of ``/nav``, ``/reference``, ``/control``
+    and ``/motor_cmd``, as if written one by one, so every reader sees the same topics in each format."""
+    t = message.log_time
+    cls = decoders.message_class(channel)
+    try:
+        if cls is None:
+            raise DecodeError("no protobuf schema for the channel")
+        step = cls.FromString(bytes(message.data))
+    except (DecodeError, ValueError, RecursionError):
+        _count(log, STEP_TOPIC, t, t)  # a damaged step: counted and kept as such
+        if wanted is None or STEP_TOPIC in wanted:
+            log.messages.setdefault(STEP_TOPIC, []).append(LogRecord(t, _undecodable(message.data)))
+        return
+    for part, topic in zip(proto.STEP_PARTS, STEP_TOPICS):
+        if not step.HasField(part[0]):
+            continue
+        _count(log, topic, t, t)
+        log.channels.setdefault(topic, channel.message_encoding)
+        if wanted is not None and topic not in wanted:
+            continue
+        data = proto.to_dict(getattr(step, part[0]))
+        check_record(log.path, topic, data)
+        log.messages.setdefault(topic, []).append(LogRecord(t, data))
+
+
 def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted, decoders) -> None:
     channel = channels.get(message.channel_id)
     if channel is None:
         return  # a message before its channel record: not written by a valid MCAP writer
     topic = channel.topic
+    if topic == STEP_TOPIC and channel.message_encoding == "protobuf" and schema_package(channel, decoders) == \
+            proto.PACKAGE:
+        _add_step(log, channel, message, wanted, decoders)
+        return
     direction = _DIRECTION_OF.get(topic)
     if direction is not None and channel.message_encoding == "protobuf" and _add_batch(
             log, channel, message, wanted, decoders):

@@ -4,6 +4,7 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 
 | topic | encoding | content |
 |---|---|---|
+| ``/step`` | protobuf ``fcstack.Step`` | one control step: its ``nav``, ``reference``, ``control`` and ``motor_cmd`` (below) in one message; readers see the four topics |
 | ``/nav`` | protobuf ``fcstack.Nav`` | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s (double) |
 | ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n; with analytic derivatives acc_ned_m_s2, jerk_ned_m_s3, yaw_rate_rad_s (double) |
 | ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only) |
@@ -112,6 +113,7 @@ _EVENTS = _object(
 )
 
 CHANNELS: tuple[ChannelSpec, ...] = (
+    _proto("/step", proto.STEP_MESSAGE, "one control step: nav, reference, control, motor_cmd"),
     _proto("/nav", "Nav", "navigation sample as received"),
     _proto("/reference", "Reference", "trajectory reference"),
     _proto("/control", "Control", "controller internals"),
@@ -131,6 +133,8 @@ CHANNELS: tuple[ChannelSpec, ...] = (
 
 CHANNEL_BY_TOPIC = {c.topic: c for c in CHANNELS}
 JSON_TOPICS = tuple(c.topic for c in CHANNELS if c.message_encoding == "json")
+STEP_TOPIC = "/step"
+STEP_TOPICS = tuple(f"/{part}" for part, _ in proto.STEP_PARTS)  # where readers find a step's parts
 PROTO_MESSAGES = {c.topic: c.schema_name.split(".", 1)[1] for c in CHANNELS
-                  if c.schema_data is proto.DESCRIPTOR_SET and c.topic not in RAW_TOPICS.values()}
+                  if c.schema_data is proto.DESCRIPTOR_SET and c.topic not in (*RAW_TOPICS.values(), STEP_TOPIC)}
 FOXGLOVE_TOPICS = tuple(scene.TOPICS)

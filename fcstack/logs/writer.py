@@ -31,7 +31,7 @@ from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.proto import RAW_BATCH, Encoder, mavlink_batch
+from fcstack.logs.proto import RAW_BATCH, Encoder, StepEncoder, mavlink_batch
 from fcstack.logs.scene import FoxgloveScene
 from fcstack.logs.schema import (
     CHANNELS,
@@ -41,6 +41,7 @@ from fcstack.logs.schema import (
     PROFILE,
     PROTO_MESSAGES,
     RAW_TOPICS,
+    STEP_TOPIC,
 )
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
@@ -120,7 +121,8 @@ class FlightLogWriter:
         self._codes = {t: c for t, c in codes.items() if t not in FOXGLOVE_TOPICS}  # written by the scene only
         self._scene_codes = {t: codes[t] for t in FOXGLOVE_TOPICS}
         self._scene = FoxgloveScene() if foxglove else None
-        self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events")} if foxglove else {}
+        self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events", STEP_TOPIC)} if foxglove else {}
+        self._step_id = codes[STEP_TOPIC]
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
         self._events_id = codes["/events"]
@@ -181,6 +183,8 @@ class FlightLogWriter:
                 self._json.add(cid)
             elif spec.topic in PROTO_MESSAGES:
                 self._encoders[cid] = Encoder(PROTO_MESSAGES[spec.topic])
+            elif spec.topic == STEP_TOPIC:
+                self._encoders[cid] = StepEncoder()
             elif spec.topic in RAW_TOPICS.values():
                 self._raw.add(cid)
         # The SDK channel's own log(), without the Python wrapper's per-call checks (bytes are ours).
@@ -367,10 +371,13 @@ class FlightLogWriter:
                 kind, text, fields = obj
                 obj = {"kind": kind, "text": text, "fields": fields}
             encoder = self._encoders.get(cid)
+            count = 1
             if encoder is not None:
                 data = encoder.encode(obj)
                 if encoder.unknown:
                     self._report_unknown(cid, encoder, when)
+                if cid == self._step_id:
+                    count = sum(part is not None for part in obj)  # readers see each part as a record
             elif cid in self._json:
                 data = to_json_bytes(obj, self._float_digits)
             else:
@@ -386,9 +393,14 @@ class FlightLogWriter:
                     when,
                 )
             return
-        self._put(cid, log_time_ns, data)
+        self._put(cid, log_time_ns, data, count)
         topic = self._scene_of.get(cid)
-        if topic is not None:
+        if topic == STEP_TOPIC:
+            if obj[0] is not None:
+                self._add_scene("/nav", log_time_ns, obj[0])
+            if obj[1] is not None:
+                self._add_scene("/reference", log_time_ns, obj[1])
+        elif topic is not None:
             self._add_scene(topic, log_time_ns, obj)
 
     def _add_scene(self, topic: str, log_time_ns: int, obj) -> None:

@@ -61,24 +61,25 @@ class Recorder:
         return self.last_ns
 
     def step(self, now_s: float, s: NavSample, ref: Reference, t: float, cmd) -> None:
-        w = self.w
+        """One ``/step`` record: the sample, the reference, the controller's internals and the command
+        (one message instead of four: a quarter of the MCAP records and index entries)."""
         ns = self._t(now_s, s.time_boot_ms)
-        w.write("/nav", ns, {"time_boot_ms": s.time_boot_ms, "pos_ned_m": s.pos_ned_m,
-                             "vel_ned_m_s": s.vel_ned_m_s, "q_body_to_ned": s.q_body_to_ned,
-                             "omega_body_rad_s": s.omega_body_rad_s})
-        w.write("/reference", ns, {"time_boot_ms": s.time_boot_ms, "t_s": t, "pos_ned_m": ref.pos_ned_m,
-                                   "vel_ned_m_s": ref.vel_ned_m_s, "yaw_rad": ref.yaw_rad,
-                                   "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n,
-                                   "acc_ned_m_s2": ref.acc_ned_m_s2, "jerk_ned_m_s3": ref.jerk_ned_m_s3,
-                                   "yaw_rate_rad_s": ref.yaw_rate_rad_s})
+        stamp = s.time_boot_ms
+        nav = {"time_boot_ms": stamp, "pos_ned_m": s.pos_ned_m, "vel_ned_m_s": s.vel_ned_m_s,
+               "q_body_to_ned": s.q_body_to_ned, "omega_body_rad_s": s.omega_body_rad_s}
+        reference = {"time_boot_ms": stamp, "t_s": t, "pos_ned_m": ref.pos_ned_m, "vel_ned_m_s": ref.vel_ned_m_s,
+                     "yaw_rad": ref.yaw_rad, "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n,
+                     "acc_ned_m_s2": ref.acc_ned_m_s2, "jerk_ned_m_s3": ref.jerk_ned_m_s3,
+                     "yaw_rate_rad_s": ref.yaw_rate_rad_s}
         saturated = False
+        tel = None
         if self.controller is not None:
             tel = self.controller.telemetry()
             saturated = tel.pop("saturated")
             del tel["motor_cmd_rad_s"], tel["t_s"]  # on /motor_cmd and /reference already
-            tel["time_boot_ms"] = s.time_boot_ms
-            w.write("/control", ns, tel)
-        w.write("/motor_cmd", ns, {"time_boot_ms": s.time_boot_ms, "omega_rad_s": cmd, "saturated": saturated})
+            tel["time_boot_ms"] = stamp
+        self.w.write("/step", ns, (nav, reference, tel,
+                                   {"time_boot_ms": stamp, "omega_rad_s": cmd, "saturated": saturated}))
 
     def rpm(self, now_s: float, index: int, rpm: float) -> None:
         self.w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm,

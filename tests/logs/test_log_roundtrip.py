@@ -47,7 +47,7 @@ SAMPLES = {
         "yaw_rad": 0.5,
         "thrust_n": 25.53,
     },
-    # float32 channels keep 15 mantissa bits: these values are exact in them
+    # float32 channels keep 11 (/control) or 15 mantissa bits: these values are exact in them
     "/control": {"time_boot_ms": 8, "thrust_com_n": 25.5, "pos_err_m": [0.125, 0.25, -0.5], "q_com": [1.0, 0.0, 0.0, 0.0]},
     "/motor_cmd": {"time_boot_ms": 8, "omega_rad_s": [500.0, 501.0, 502.0, 503.0], "saturated": True},
     "/motor_rpm": {"index": 2, "rpm": 4774.5, "omega_rad_s": 500.0},
@@ -109,7 +109,33 @@ def test_every_topic_round_trips(tmp_path):
     kinds = [e.data["kind"] for e in log.events]
     assert kinds == ["arm", *EVENT_KINDS]
     assert log.events[0].data == {"kind": "arm", "text": "armed", "fields": {"ack": "accepted"}}
-    assert {c.topic: c.message_encoding for c in CHANNELS} == log.channels
+    assert {c.topic: c.message_encoding for c in CHANNELS if c.topic != "/step"} == log.channels  # no step written
+
+
+def test_a_step_is_one_message_read_back_as_its_four_topics(tmp_path):
+    from mcap.reader import make_reader
+
+    parts = ("/nav", "/reference", "/control", "/motor_cmd")
+    with FlightLogWriter(tmp_path / "s.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for i in range(3):
+            w.write("/step", (i + 1) * 4_000_000, tuple(SAMPLES[t] for t in parts))
+        w.write("/step", 16_000_000, (SAMPLES["/nav"], SAMPLES["/reference"], None, SAMPLES["/motor_cmd"]))
+        w.write("/step", 20_000_000, (SAMPLES["/nav"], {**SAMPLES["/reference"], "surprise": 1.0}, None, None))
+    stats = w.close()
+    log = read_log(tmp_path / "s.mcap")
+    for topic in parts:
+        assert all(r.data == SAMPLES[topic] for r in log.topic(topic)), topic
+        assert log.channels[topic] == "protobuf"
+    assert [len(log.topic(t)) for t in parts] == [5, 5, 3, 4] and [log.counts[t] for t in parts] == [5, 5, 3, 4]
+    assert log.topic("/reference")[-1].log_time_ns == 20_000_000
+    assert stats.messages == sum(log.counts.values()) and stats.encode_errors == 0
+    assert any("reference.surprise" in e.data["text"] for e in log.events)  # reported, not logged
+    with open(tmp_path / "s.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    step = next(c.id for c in summary.channels.values() if c.topic == "/step")
+    assert summary.statistics.channel_message_counts[step] == 5
+    only = read_log(tmp_path / "s.mcap", topics=["/motor_cmd"])
+    assert set(only.messages) == {"/motor_cmd"} and only.counts == log.counts
 
 
 def test_metadata_and_attachments_read_back(tmp_path):
@@ -248,7 +274,7 @@ def _violations(schema: dict, value, where: str = "$") -> list[str]:
 def test_every_message_written_matches_its_schema(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
-    assert set(log.messages) == {c.topic for c in CHANNELS if c.topic not in ("/mavlink/rx", "/mavlink/tx")}
+    assert set(log.messages) == {c.topic for c in CHANNELS if c.topic not in ("/mavlink/rx", "/mavlink/tx", "/step")}
     for topic in JSON_TOPICS:
         schema = CHANNEL_BY_TOPIC[topic].schema
         for r in log.topic(topic):
