@@ -134,6 +134,7 @@ class Companion:
         self.last_answer: bytes = b""
         self.last_answer_ms = -1
         self.answered = False  # set when receive() answered a sample: the loop measures latency on it
+        self._step_record: tuple | None = None  # the last step, for the tap once its answer is out
         self.board_seen = False
         self.arm_start_s = now_s
         self.last_sample_s = now_s
@@ -186,6 +187,15 @@ class Companion:
         self._begin_disarm(now_s, 1, reason)
 
     # --- inputs -------------------------------------------------------------------------------------
+
+    def after_send(self) -> None:
+        """Hand the last step to the tap (the flight log, the status line). The loop calls this once the
+        answer is sent, so recording a step is never on the way from a sample to its command; the
+        controller's telemetry is still the step's, since the next step records this one first."""
+        record = self._step_record
+        if record is not None:
+            self._step_record = None
+            self.tap.step(*record)
 
     def receive(self, data: bytes, now_s: float) -> None:
         self.answered = False
@@ -300,6 +310,7 @@ class Companion:
             self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
             return
         ref = self.reference(t)
+        self.after_send()  # a step not yet recorded is recorded before the controller moves on
         cmd = self.controller.step(s, ref, t)
         st = self.stats
         st.samples += 1
@@ -309,7 +320,7 @@ class Companion:
             st.pos_err_max = max(st.pos_err_max, pe)
             ve = math.dist(s.vel_ned_m_s, ref.vel_ned_m_s)
             st.vel_err_sq += ve * ve
-        self.tap.step(now_s, s, ref, t, cmd)
+        self._step_record = (now_s, s, ref, t, cmd)
         om = self.omega_max
         if not all(math.isfinite(w) and 0.0 <= w <= om for w in cmd):
             st.commands_suppressed += 1

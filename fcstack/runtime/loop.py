@@ -101,6 +101,10 @@ class Spin:
             self.cur_s = self.cur_s / 2.0 if self.cur_s > self.max_s / 16.0 else 0.0
 
 
+def _nothing() -> None:
+    pass
+
+
 def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
         spin_s: float = 0.0, wake_early_s: float = 0.0) -> None:
     """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller.
@@ -121,6 +125,8 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
     gc.freeze()
     out = machine.outbox
     send = transport.send
+    # What the machine does once its answer is out (the companion records the step for its log then).
+    after_send = getattr(machine, "after_send", None) or _nothing
 
     def flush(now: float) -> None:
         for data in out:
@@ -170,9 +176,13 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
                 flush(t_in)
                 if machine.answered:
                     stats.answered(t_in, clock() - t_in)
+            after_send()
     finally:
-        if out:
-            try:
-                flush(clock())
-            except Exception:  # noqa: BLE001 - the link may be gone; nothing more can be sent
-                out.clear()
+        try:
+            after_send()  # the last step's record
+        finally:
+            if out:
+                try:
+                    flush(clock())
+                except Exception:  # noqa: BLE001 - the link may be gone; nothing more can be sent
+                    out.clear()
