@@ -1,0 +1,82 @@
+"""A step reaches the companion's tap (the flight log) only once its answer is out, and still whole."""
+
+from __future__ import annotations
+
+from runtime_rig import Rig
+
+from fcstack.runtime.loop import run
+
+
+class StepTap:
+    """Remembers each recorded step's command, the controller's telemetry then, and what was sent before."""
+
+    def __init__(self, rig: Rig):
+        self.rig, self.steps = rig, []
+
+    def step(self, now_s, sample, ref, t_s, cmd) -> None:
+        tel = self.rig.controller.telemetry()
+        self.steps.append((sample.time_boot_ms, tuple(cmd), tuple(tel["motor_cmd_rad_s"]), len(self.rig.commands)))
+
+    def rpm(self, now_s, index, rpm) -> None:
+        pass
+
+    def event(self, now_s, kind, text) -> None:
+        pass
+
+
+def test_each_step_is_recorded_with_its_own_telemetry_after_its_command_went_out():
+    rig = Rig(lockstep=True, duration_s=0.5)
+    tap = rig.comp.tap = StepTap(rig)
+    rig.run()
+    rig.comp.after_send()  # the loop does this after every send and at its end; the rig leaves it to us
+    assert len(tap.steps) == rig.comp.stats.samples >= 120
+    for stamp, cmd, tel_cmd, sent_before in tap.steps:
+        assert tel_cmd == cmd  # the controller had not stepped again: its telemetry is this step's
+        assert any(s == stamp for _, s, _ in rig.commands[:sent_before])  # its command was out before
+    assert [s for s, *_ in tap.steps] == sorted({s for s, *_ in tap.steps})  # each step once, in order
+
+
+class _Transport:
+    def __init__(self, log, datagrams):
+        self.log, self.datagrams = log, list(datagrams)
+
+    def send(self, data):
+        self.log.append(("send", data))
+
+    def recv(self, timeout_s):
+        return self.datagrams.pop(0) if self.datagrams else b""
+
+    def bind_sender(self):
+        pass
+
+    def release_peer(self):
+        pass
+
+
+class _Machine:
+    peer_ok = True
+
+    def __init__(self, log, n):
+        self.log, self.n, self.outbox, self.answered = log, n, [], False
+
+    @property
+    def done(self):
+        return self.n == 0
+
+    def receive(self, data, now_s):
+        self.n -= 1
+        self.outbox.append(b"answer to " + data)
+        self.answered = True
+
+    def poll(self, now_s):
+        return now_s + 0.001
+
+    def after_send(self):
+        self.log.append(("after_send",))
+
+
+def test_the_loop_calls_after_send_once_the_answer_is_sent():
+    log = []
+    run(_Transport(log, [b"a", b"b"]), _Machine(log, 2))
+    assert log[:4] == [("send", b"answer to a"), ("after_send",), ("send", b"answer to b"), ("after_send",)]
+    assert log[4:] == [("after_send",)]  # and once more at the end (nothing left to record then)
