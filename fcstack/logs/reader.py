@@ -200,6 +200,17 @@ def _undecodable(data) -> dict:
     return {"undecodable": bytes(data).hex()}
 
 
+_DECODE_ERRORS = (DecodeError, ValueError, RecursionError)
+
+
+def _decode(decoders: _Decoders, channel: Channel, message: Message):
+    """The protobuf message ``message`` holds; one of ``_DECODE_ERRORS`` if it cannot be decoded."""
+    cls = decoders.message_class(channel)
+    if cls is None:
+        raise DecodeError("no protobuf schema for the channel")
+    return cls.FromString(bytes(message.data))
+
+
 def _count(log: FlightLog, topic: str, first: int, last: int, n: int = 1) -> None:
     log.counts[topic] = log.counts.get(topic, 0) + n
     span = log.spans.get(topic)
@@ -216,16 +227,13 @@ def _add_batch(log: FlightLog, channel: Channel, message: Message, wanted, decod
     schema = decoders.schemas.get(channel.schema_id)
     if schema is None or schema.name != proto.full_name(proto.MAVLINK_BATCH):
         return False
-    cls = decoders.message_class(channel)
     t = message.log_time
     try:
-        if cls is None:
-            raise DecodeError("no protobuf schema for the channel")
-        batch = cls.FromString(bytes(message.data))
+        batch = _decode(decoders, channel, message)
         if len(batch.time_offset_ns) != len(batch.data):
             raise DecodeError("as many times as datagrams")
         times = [t + d for d in batch.time_offset_ns]
-    except (DecodeError, ValueError, RecursionError):
+    except _DECODE_ERRORS:
         _count(log, channel.topic, t, t)  # a damaged batch: counted as one message, its bytes not passed on
         return True
     if not times:
@@ -241,12 +249,9 @@ def _add_step(log: FlightLog, channel: Channel, message: Message, wanted, decode
     """A ``/step`` message (format 3): its parts become records of ``/nav``, ``/reference``, ``/control``
     and ``/motor_cmd``, as if written one by one, so every reader sees the same topics in each format."""
     t = message.log_time
-    cls = decoders.message_class(channel)
     try:
-        if cls is None:
-            raise DecodeError("no protobuf schema for the channel")
-        step = cls.FromString(bytes(message.data))
-    except (DecodeError, ValueError, RecursionError):
+        step = _decode(decoders, channel, message)
+    except _DECODE_ERRORS:
         _count(log, STEP_TOPIC, t, t)  # a damaged step: counted and kept as such
         if wanted is None or STEP_TOPIC in wanted:
             log.messages.setdefault(STEP_TOPIC, []).append(LogRecord(t, _undecodable(message.data)))
@@ -287,12 +292,9 @@ def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message,
         except ValueError:
             data = _undecodable(message.data)
     elif encoding == "protobuf":
-        cls = decoders.message_class(channel)
         try:
-            if cls is None:
-                raise DecodeError("no protobuf schema for the channel")
-            data = cls.FromString(bytes(message.data))
-        except (DecodeError, ValueError, RecursionError):
+            data = _decode(decoders, channel, message)
+        except _DECODE_ERRORS:
             if direction is not None:
                 return  # a damaged raw frame: counted, not passed on to a MAVLink parser as if intact
             data = _undecodable(message.data)
