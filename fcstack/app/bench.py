@@ -298,7 +298,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
     out["log_write_call_us"] = bench_log_write(1000 if quick else 4000)
     out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
-    out.update(bench_loop(5.0 if quick else 20.0, 3.0 if quick else 10.0, 2 if quick else 5))
+    out.update(bench_loop(5.0 if quick else 20.0, 3.0 if quick else 10.0, 1 if quick else 5))
     out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
     if soak_s > 0:
         out["memory_soak"] = bench_memory(soak_s)
