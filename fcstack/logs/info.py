@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from fcstack.logs.reader import FlightLog, read_log
-from fcstack.logs.schema import CHANNELS, META_FCSTACK, META_GAINS, META_SCENARIO, META_VEHICLE
+from fcstack.logs.schema import CHANNELS, META_FCSTACK, META_GAINS, META_SCENARIO, META_VEHICLE, STEP_TOPIC
 
 _YEAR_2000_NS = 946_684_800 * 1_000_000_000
 _OWN_KEYS = ("format", "format_version", "version", "time_base", "command_line", "created_utc")
@@ -26,7 +26,7 @@ def summarize(log: FlightLog) -> dict:
     channels = {
         t: {"count": counts.get(t, 0), "encoding": log.channels.get(t, ""), "rate_hz": _rate(log, t)}
         for t in topics
-        if t in log.channels or counts.get(t)
+        if (t in log.channels and t != STEP_TOPIC) or counts.get(t)  # a step's parts are counted by their topics
     }
     own = log.info
     return {
