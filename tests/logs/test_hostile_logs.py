@@ -16,9 +16,10 @@ ROOT = Path(__file__).resolve().parents[2]
 V1 = ROOT / "tests" / "data" / "logs" / "v1-fly.mcap"
 
 
-def rewrite(src: Path, dst: Path, nav=None, attachment=None) -> Path:
-    """``src`` again with every /nav record replaced by ``nav(data)`` and the gains attachment by
-    ``attachment``: still valid MCAP, still fcstack's metadata."""
+def rewrite(src: Path, dst: Path, nav=None, attachment=None, replace=None) -> Path:
+    """``src`` again with every /nav record replaced by ``nav(data)`` (JSON: format 1), every message's
+    bytes by ``replace(topic, log_time, data)`` and the gains attachment by ``attachment``: still valid
+    MCAP, still fcstack's metadata."""
     with open(src, "rb") as f_in, open(dst, "wb") as f_out:
         reader = make_reader(f_in)
         w = Writer(f_out)
@@ -33,6 +34,8 @@ def rewrite(src: Path, dst: Path, nav=None, attachment=None) -> Path:
             data = message.data
             if channel.topic == "/nav" and nav is not None:
                 data = json.dumps(nav(json.loads(data))).encode()
+            if replace is not None:
+                data = replace(channel.topic, message.log_time, data)
             w.add_message(channels[channel.id], message.log_time, data, message.publish_time)
         for m in reader.iter_metadata():
             w.add_metadata(m.name, m.metadata)

@@ -457,32 +457,19 @@ def test_raw_datagrams_are_batched_and_read_back_each_with_its_own_time(tmp_path
 
 
 def test_damaged_steps_and_batches_are_counted_not_passed_on(tmp_path):
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
+    from test_hostile_logs import rewrite
 
     with FlightLogWriter(tmp_path / "ok.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
         for i in range(3):
             t = (i + 1) * 4_000_000
             w.write("/step", t, (SAMPLES["/nav"], SAMPLES["/reference"], None, SAMPLES["/motor_cmd"]))
             w.write_raw("rx", t, RAW["rx"][0])
-    with open(tmp_path / "ok.mcap", "rb") as f_in, open(tmp_path / "bad.mcap", "wb") as f_out:
-        reader, out = make_reader(f_in), Writer(f_out)
-        out.start(profile="", library="test")
-        schemas, channels = {}, {}
-        for schema, channel, message in reader.iter_messages():
-            if schema is not None and schema.id not in schemas:
-                schemas[schema.id] = out.register_schema(schema.name, schema.encoding, schema.data)
-            if channel.id not in channels:
-                channels[channel.id] = out.register_channel(channel.topic, channel.message_encoding,
-                                                            schemas.get(channel.schema_id, 0))
-            data = message.data
-            if (channel.topic, message.log_time) in (("/step", 8_000_000), ("/mavlink/rx", 4_000_000)):
-                data = b"\xff\xff\xff"  # not protobuf (the three datagrams are one batch, at the first's time)
-            out.add_message(channels[channel.id], message.log_time, data, message.publish_time)
-        for m in reader.iter_metadata():
-            out.add_metadata(m.name, m.metadata)
-        out.finish()
-    log = read_log(tmp_path / "bad.mcap")
+
+    def damage(topic, log_time, data):
+        # not protobuf; the three datagrams are one batch, at the first one's time
+        return b"\xff\xff\xff" if (topic, log_time) in (("/step", 8_000_000), ("/mavlink/rx", 4_000_000)) else data
+
+    log = read_log(rewrite(tmp_path / "ok.mcap", tmp_path / "bad.mcap", replace=damage))
     assert [r.log_time_ns for r in log.topic("/nav")] == [4_000_000, 12_000_000]
     assert [r.data for r in log.topic("/step")] == [{"undecodable": "ffffff"}]
     assert log.raw["rx"] == [] and log.counts["/mavlink/rx"] == 1  # the damaged batch: counted as one message
