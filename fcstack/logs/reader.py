@@ -26,6 +26,8 @@ from fcstack.logs.schema import (
     FORMAT_VERSION,
     META_FCSTACK,
     RAW_TOPICS,
+    STEP_TOPIC,
+    STEP_TOPICS,
 )
 from fcstack.logs.validate import check_record
 
@@ -198,22 +200,91 @@ def _undecodable(data) -> dict:
     return {"undecodable": bytes(data).hex()}
 
 
+_DECODE_ERRORS = (DecodeError, ValueError, RecursionError)
+
+
+def _decode(decoders: _Decoders, channel: Channel, message: Message):
+    """The protobuf message ``message`` holds; one of ``_DECODE_ERRORS`` if it cannot be decoded."""
+    cls = decoders.message_class(channel)
+    if cls is None:
+        raise DecodeError("no protobuf schema for the channel")
+    return cls.FromString(bytes(message.data))
+
+
+def _count(log: FlightLog, topic: str, first: int, last: int, n: int = 1) -> None:
+    log.counts[topic] = log.counts.get(topic, 0) + n
+    span = log.spans.get(topic)
+    log.spans[topic] = (first, last) if span is None else (min(span[0], first), max(span[1], last))
+    if log.start_ns is None or first < log.start_ns:
+        log.start_ns = first
+    if log.end_ns is None or last > log.end_ns:
+        log.end_ns = last
+
+
+def _add_batch(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> bool:
+    """A format 3 raw channel's ``MavlinkBatch``: every datagram counted and kept with its own log time.
+    False if the message is not one (format 2's ``MavlinkBytes``, or another schema)."""
+    schema = decoders.schemas.get(channel.schema_id)
+    if schema is None or schema.name != proto.full_name(proto.MAVLINK_BATCH):
+        return False
+    t = message.log_time
+    try:
+        batch = _decode(decoders, channel, message)
+        if len(batch.time_offset_ns) != len(batch.data):
+            raise DecodeError("as many times as datagrams")
+        times = [t + d for d in batch.time_offset_ns]
+    except _DECODE_ERRORS:
+        _count(log, channel.topic, t, t)  # a damaged batch: counted as one message, its bytes not passed on
+        return True
+    if not times:
+        return True
+    _count(log, channel.topic, min(times), max(times), len(times))
+    if wanted is None or channel.topic in wanted:
+        direction = _DIRECTION_OF[channel.topic]
+        log.raw[direction].extend(RawFrame(ti, direction, bytes(d)) for ti, d in zip(times, batch.data))
+    return True
+
+
+def _add_step(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> None:
+    """A ``/step`` message (format 3): its parts become records of ``/nav``, ``/reference``, ``/control``
+    and ``/motor_cmd``, as if written one by one, so every reader sees the same topics in each format."""
+    t = message.log_time
+    try:
+        step = _decode(decoders, channel, message)
+    except _DECODE_ERRORS:
+        _count(log, STEP_TOPIC, t, t)  # a damaged step: counted and kept as such
+        if wanted is None or STEP_TOPIC in wanted:
+            log.messages.setdefault(STEP_TOPIC, []).append(LogRecord(t, _undecodable(message.data)))
+        return
+    for part, topic in zip(proto.STEP_PARTS, STEP_TOPICS):
+        if not step.HasField(part[0]):
+            continue
+        _count(log, topic, t, t)
+        log.channels.setdefault(topic, channel.message_encoding)
+        if wanted is not None and topic not in wanted:
+            continue
+        data = proto.to_dict(getattr(step, part[0]))
+        check_record(log.path, topic, data)
+        log.messages.setdefault(topic, []).append(LogRecord(t, data))
+
+
 def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted, decoders) -> None:
     channel = channels.get(message.channel_id)
     if channel is None:
         return  # a message before its channel record: not written by a valid MCAP writer
     topic = channel.topic
-    t = message.log_time
-    log.counts[topic] = log.counts.get(topic, 0) + 1
-    span = log.spans.get(topic)
-    log.spans[topic] = (t, t) if span is None else (min(span[0], t), max(span[1], t))
-    if log.start_ns is None or t < log.start_ns:
-        log.start_ns = t
-    if log.end_ns is None or t > log.end_ns:
-        log.end_ns = t
-    if wanted is not None and topic not in wanted:
+    if topic == STEP_TOPIC and channel.message_encoding == "protobuf" and schema_package(channel, decoders) == \
+            proto.PACKAGE:
+        _add_step(log, channel, message, wanted, decoders)
         return
     direction = _DIRECTION_OF.get(topic)
+    if direction is not None and channel.message_encoding == "protobuf" and _add_batch(
+            log, channel, message, wanted, decoders):
+        return
+    t = message.log_time
+    _count(log, topic, t, t)
+    if wanted is not None and topic not in wanted:
+        return
     encoding = channel.message_encoding
     if encoding == "json":
         try:
@@ -221,12 +292,9 @@ def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message,
         except ValueError:
             data = _undecodable(message.data)
     elif encoding == "protobuf":
-        cls = decoders.message_class(channel)
         try:
-            if cls is None:
-                raise DecodeError("no protobuf schema for the channel")
-            data = cls.FromString(bytes(message.data))
-        except (DecodeError, ValueError, RecursionError):
+            data = _decode(decoders, channel, message)
+        except _DECODE_ERRORS:
             if direction is not None:
                 return  # a damaged raw frame: counted, not passed on to a MAVLink parser as if intact
             data = _undecodable(message.data)

@@ -4,6 +4,7 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 
 | topic | encoding | content |
 |---|---|---|
+| ``/step`` | protobuf ``fcstack.Step`` | one control step: its ``nav``, ``reference``, ``control`` and ``motor_cmd`` (below) in one message; readers see the four topics |
 | ``/nav`` | protobuf ``fcstack.Nav`` | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s (double) |
 | ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n; with analytic derivatives acc_ned_m_s2, jerk_ned_m_s3, yaw_rate_rad_s (double) |
 | ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only) |
@@ -13,12 +14,13 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | ``/link`` | json | link counters (received, sent, dropped, rejected, ...): an object of numbers |
 | ``/gains`` | json | time_boot_ms (the first step it applies to), changes (parameter -> value), reset (the controller was reset first), gains_toml: a gain change in flight |
 | ``/events`` | json | kind (arm, disarm, watchdog, rejected, info, error, touchdown, liftoff), text, fields |
-| ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes received, one datagram or serial read chunk per message |
-| ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBytes`` | raw bytes sent, one datagram or serial write per message |
+| ``/mavlink/rx`` | protobuf ``fcstack.MavlinkBatch`` | raw bytes received: datagrams or serial read chunks, each with its log time |
+| ``/mavlink/tx`` | protobuf ``fcstack.MavlinkBatch`` | raw bytes sent: datagrams or serial writes, each with its log time |
 | ``/foxglove/*`` | protobuf ``foxglove.*`` | FrameTransform, PoseInFrame, SceneUpdate, Log (see ``fcstack.logs.scene``) |
 
 Log time is UTC (ns since the Unix epoch) in every mode; the simulated or board time is the
-``time_boot_ms`` (and ``t_s``) field. Format 1 logs (JSON high-rate channels, ``mavlink2`` raw
+``time_boot_ms`` (and ``t_s``) field. Format 2 logs (one ``fcstack.MavlinkBytes`` message per datagram,
+/control with 15 mantissa bits) and format 1 logs (JSON high-rate channels, ``mavlink2`` raw
 channels, lockstep log time from 0) still read. JSON has no NaN: non-finite numbers there are ``null``.
 Concatenating one raw channel's payloads in log-time order gives the byte stream for any MAVLink parser.
 
@@ -39,7 +41,9 @@ from dataclasses import dataclass
 from fcstack.logs import proto, scene
 
 FORMAT_NAME = "fcstack-flight-log"
-FORMAT_VERSION = 2  # 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
+FORMAT_VERSION = 3
+# 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
+# 2: protobuf channels, one MavlinkBytes message per datagram; 3: MavlinkBatch raw messages
 PROFILE = ""  # no registered MCAP profile covers JSON plus raw MAVLink channels
 
 META_FCSTACK = "fcstack"
@@ -121,6 +125,7 @@ _EVENTS = _object(
 )
 
 CHANNELS: tuple[ChannelSpec, ...] = (
+    _proto("/step", proto.STEP_MESSAGE, "one control step: nav, reference, control, motor_cmd"),
     _proto("/nav", "Nav", "navigation sample as received"),
     _proto("/reference", "Reference", "trajectory reference"),
     _proto("/control", "Control", "controller internals"),
@@ -130,8 +135,8 @@ CHANNELS: tuple[ChannelSpec, ...] = (
     ChannelSpec("/link", "json", "fcstack.Link", _LINK, "link counters"),
     ChannelSpec("/gains", "json", "fcstack.Gains", _GAINS, "gain changes in flight, whole gain sets"),
     ChannelSpec("/events", "json", "fcstack.Event", _EVENTS, "arm, disarm, watchdog, rejected, info, error"),
-    _proto(RAW_TOPICS["rx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes received"),
-    _proto(RAW_TOPICS["tx"], proto.MAVLINK_MESSAGE, "raw MAVLink 2 bytes sent"),
+    _proto(RAW_TOPICS["rx"], proto.MAVLINK_BATCH, "raw MAVLink 2 bytes received"),
+    _proto(RAW_TOPICS["tx"], proto.MAVLINK_BATCH, "raw MAVLink 2 bytes sent"),
     _foxglove(scene.TOPIC_TF, scene.TOPICS[scene.TOPIC_TF], "frames world->ned, ned->base_link, ned->reference"),
     _foxglove(scene.TOPIC_POSE, scene.TOPICS[scene.TOPIC_POSE], "vehicle pose in ned (50 Hz)"),
     _foxglove(scene.TOPIC_REFERENCE_POSE, scene.TOPICS[scene.TOPIC_REFERENCE_POSE], "reference pose in ned (50 Hz)"),
@@ -141,6 +146,8 @@ CHANNELS: tuple[ChannelSpec, ...] = (
 
 CHANNEL_BY_TOPIC = {c.topic: c for c in CHANNELS}
 JSON_TOPICS = tuple(c.topic for c in CHANNELS if c.message_encoding == "json")
+STEP_TOPIC = "/step"
+STEP_TOPICS = tuple(f"/{part}" for part, _ in proto.STEP_PARTS)  # where readers find a step's parts
 PROTO_MESSAGES = {c.topic: c.schema_name.split(".", 1)[1] for c in CHANNELS
-                  if c.schema_data is proto.DESCRIPTOR_SET and c.topic not in RAW_TOPICS.values()}
+                  if c.schema_data is proto.DESCRIPTOR_SET and c.topic not in (*RAW_TOPICS.values(), STEP_TOPIC)}
 FOXGLOVE_TOPICS = tuple(scene.TOPICS)

@@ -47,7 +47,7 @@ SAMPLES = {
         "yaw_rad": 0.5,
         "thrust_n": 25.53,
     },
-    # float32 channels keep 15 mantissa bits: these values are exact in them
+    # float32 channels keep 11 (/control) or 15 mantissa bits: these values are exact in them
     "/control": {"time_boot_ms": 8, "thrust_com_n": 25.5, "pos_err_m": [0.125, 0.25, -0.5], "q_com": [1.0, 0.0, 0.0, 0.0]},
     "/motor_cmd": {"time_boot_ms": 8, "omega_rad_s": [500.0, 501.0, 502.0, 503.0], "saturated": True},
     "/motor_rpm": {"index": 2, "rpm": 4774.5, "omega_rad_s": 500.0},
@@ -110,14 +110,40 @@ def test_every_topic_round_trips(tmp_path):
     kinds = [e.data["kind"] for e in log.events]
     assert kinds == ["arm", *EVENT_KINDS]
     assert log.events[0].data == {"kind": "arm", "text": "armed", "fields": {"ack": "accepted"}}
-    assert {c.topic: c.message_encoding for c in CHANNELS} == log.channels
+    assert {c.topic: c.message_encoding for c in CHANNELS if c.topic != "/step"} == log.channels  # no step written
+
+
+def test_a_step_is_one_message_read_back_as_its_four_topics(tmp_path):
+    from mcap.reader import make_reader
+
+    parts = ("/nav", "/reference", "/control", "/motor_cmd")
+    with FlightLogWriter(tmp_path / "s.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for i in range(3):
+            w.write("/step", (i + 1) * 4_000_000, tuple(SAMPLES[t] for t in parts))
+        w.write("/step", 16_000_000, (SAMPLES["/nav"], SAMPLES["/reference"], None, SAMPLES["/motor_cmd"]))
+        w.write("/step", 20_000_000, (SAMPLES["/nav"], {**SAMPLES["/reference"], "surprise": 1.0}, None, None))
+    stats = w.close()
+    log = read_log(tmp_path / "s.mcap")
+    for topic in parts:
+        assert all(r.data == SAMPLES[topic] for r in log.topic(topic)), topic
+        assert log.channels[topic] == "protobuf"
+    assert [len(log.topic(t)) for t in parts] == [5, 5, 3, 4] and [log.counts[t] for t in parts] == [5, 5, 3, 4]
+    assert log.topic("/reference")[-1].log_time_ns == 20_000_000
+    assert stats.messages == sum(log.counts.values()) and stats.encode_errors == 0
+    assert any("reference.surprise" in e.data["text"] for e in log.events)  # reported, not logged
+    with open(tmp_path / "s.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    step = next(c.id for c in summary.channels.values() if c.topic == "/step")
+    assert summary.statistics.channel_message_counts[step] == 5
+    only = read_log(tmp_path / "s.mcap", topics=["/motor_cmd"])
+    assert set(only.messages) == {"/motor_cmd"} and only.counts == log.counts
 
 
 def test_metadata_and_attachments_read_back(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
     own = log.metadata["fcstack"]
-    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "2"
+    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "3"
     assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
     assert own["command_line"] == "fcstack fly x"
     assert own["version"]
@@ -249,7 +275,7 @@ def _violations(schema: dict, value, where: str = "$") -> list[str]:
 def test_every_message_written_matches_its_schema(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
-    assert set(log.messages) == {c.topic for c in CHANNELS if c.topic not in ("/mavlink/rx", "/mavlink/tx")}
+    assert set(log.messages) == {c.topic for c in CHANNELS if c.topic not in ("/mavlink/rx", "/mavlink/tx", "/step")}
     for topic in JSON_TOPICS:
         schema = CHANNEL_BY_TOPIC[topic].schema
         for r in log.topic(topic):
@@ -376,13 +402,15 @@ def test_a_complete_log_is_indexed_for_seeking_readers_and_decodes_with_mcap_pro
         summary = reader.get_summary()
         topics = {c.id: c.topic for c in summary.channels.values()}
         counts = {topics[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
-        assert counts == read_log(tmp_path / "a.mcap").counts
+        ours = read_log(tmp_path / "a.mcap").counts
+        # The raw channels batch their datagrams (MavlinkBatch): one MCAP message here, every datagram counted
+        assert counts == {**ours, "/mavlink/rx": 1, "/mavlink/tx": 1} and ours["/mavlink/rx"] == 4
         assert {s.encoding for s in summary.schemas.values()} == {"jsonschema", "protobuf"}
         nav = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/nav"])]
         assert list(nav[0].pos_ned_m) == SAMPLES["/nav"]["pos_ned_m"] and len(nav) == 4
         assert nav[-1].time_boot_ms == 4 and list(nav[-1].omega_body_rad_s) == [0.01, -0.02, 0.03]
-        raw = [m.data for _, _, _, m in reader.iter_decoded_messages(topics=["/mavlink/tx"])]
-        assert raw == [RAW["tx"][0]] * 3
+        raw = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/mavlink/tx"])]
+        assert [list(m.data) for m in raw] == [[RAW["tx"][0]] * 3] and len(raw[0].time_offset_ns) == 3
         assert {m.name for m in reader.iter_metadata()} == {"fcstack", "vehicle", "gains"}
         assert {a.name for a in reader.iter_attachments()} == set(ATTACHMENTS)
 
@@ -408,3 +436,41 @@ def test_reference_derivatives_and_desaturation_cuts_are_logged_and_replay_exact
     assert log.topic("/control")[500].data["desat_cut_counts"] == [0, 0, 0]
     r = replay(tmp_path / "t.mcap")
     assert r["compared"] == 1001 and r["max_abs_diff_rad_s"] == 0.0
+
+
+def test_raw_datagrams_are_batched_and_read_back_each_with_its_own_time(tmp_path):
+    from mcap.reader import make_reader
+
+    from fcstack.logs.proto import RAW_BATCH
+
+    n = 2 * RAW_BATCH + 5
+    frames = [(1_000_000 + 3_999 * k, bytes([k % 256]) * (1 + k % 40)) for k in range(n)]
+    with FlightLogWriter(tmp_path / "b.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for t, data in frames:
+            w.write_raw("rx", t, data)
+    log = read_log(tmp_path / "b.mcap")
+    assert [(f.log_time_ns, f.data) for f in log.raw["rx"]] == frames
+    assert log.counts["/mavlink/rx"] == n and log.spans["/mavlink/rx"] == (frames[0][0], frames[-1][0])
+    with open(tmp_path / "b.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    rx = next(c.id for c in summary.channels.values() if c.topic == "/mavlink/rx")
+    assert summary.statistics.channel_message_counts[rx] == 3  # two full batches and the rest at close
+
+
+def test_damaged_steps_and_batches_are_counted_not_passed_on(tmp_path):
+    from test_hostile_logs import rewrite
+
+    with FlightLogWriter(tmp_path / "ok.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        for i in range(3):
+            t = (i + 1) * 4_000_000
+            w.write("/step", t, (SAMPLES["/nav"], SAMPLES["/reference"], None, SAMPLES["/motor_cmd"]))
+            w.write_raw("rx", t, RAW["rx"][0])
+
+    def damage(topic, log_time, data):
+        # not protobuf; the three datagrams are one batch, at the first one's time
+        return b"\xff\xff\xff" if (topic, log_time) in (("/step", 8_000_000), ("/mavlink/rx", 4_000_000)) else data
+
+    log = read_log(rewrite(tmp_path / "ok.mcap", tmp_path / "bad.mcap", replace=damage))
+    assert [r.log_time_ns for r in log.topic("/nav")] == [4_000_000, 12_000_000]
+    assert [r.data for r in log.topic("/step")] == [{"undecodable": "ffffff"}]
+    assert log.raw["rx"] == [] and log.counts["/mavlink/rx"] == 1  # the damaged batch: counted as one message
