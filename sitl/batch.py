@@ -20,100 +20,173 @@ from sitl.plant import STATE_SIZE, Plant
 from sitl.sensors import NavSensor
 from sitl.world import World, initial_state
 
-# rows of (a, b, c, d, -a, -b, -c, -d) for eq. 5's three columns (see BatchPlant.derivative)
-_QUAT_ROWS = [5, 0, 3, 6, 6, 7, 0, 1, 7, 2, 5, 0]
-
-
 def _col(objs, attr: str) -> np.ndarray:
     return np.array([float(getattr(o, attr)) for o in objs])
 
 
 class BatchPlant:
-    """``Plant`` for B vehicles: ``step(x, cmd, dt, f_ext, m_ext)`` on (21, B), (4, B), (3, B), (3, B)."""
+    """``Plant`` for B vehicles: ``step(x, cmd, dt, f_ext, m_ext, out)`` on (21, B), (4, B), (3, B), (3, B).
+
+    Nothing is allocated per step: every intermediate has its buffer, made once, and the 3-vector (and
+    4-vector) parts of eqs. 4-13 are stacked so one ufunc call does the work of three or four.
+    """
 
     def __init__(self, vehicles: list[Vehicle]):
         plants = [Plant(v) for v in vehicles]
-        self.b = len(plants)
+        self.b = b = len(plants)
         for name in ("m", "g", "cdv", "k", "kt", "kd", "jr", "omega_max", "wn2", "two_zw"):
             setattr(self, name, _col(plants, name))
         self.j = tuple(np.array([p.j[i] for p in plants]) for i in range(4))
         self.jinv = tuple(np.array([p.jinv[i] for p in plants]) for i in range(4))
-        self._k = [np.empty((STATE_SIZE, self.b)) for _ in range(4)]
-        self._tmp = np.empty((STATE_SIZE, self.b))
         self.mg = np.array([p.m * p.g for p in plants])  # the scalar plant's m * self.g, once
-        self.cdv_col = self.cdv.reshape(1, -1)
         self.no_jxz = not self.j[3].any()
+        self.om_min = float(self.omega_max.min()) if b else 0.0
+        # -kt and -2 kt: the scalar plant's -thrust and -thrust * 2.0 (a power of two scales exactly)
+        self.neg_kt, self.neg_2kt = -self.kt, -2.0 * self.kt
+        self.k_moment = np.array([self.k, self.k, self.kd])  # mx, my, mz coefficients of the rotor sums
+        self.j_diag = np.array(self.j[:3])
+        self.jinv_diag = np.array([self.jinv[0], self.jinv[1], self.jinv[2]])
+        e = np.empty
+        self._k = e((4, STATE_SIZE, b))
+        self._s = e((STATE_SIZE, b))  # a stage's state (rows 3-20: the derivative does not read position)
+        self._t = e((STATE_SIZE, b))
+        self._o, self._w, self._sums = e((4, b)), e((4, b)), e((4, b))
+        self._a = e((2, b))
+        self._v = e((6, b))  # a scalar gyroscopic sum, its products with q and p, the thrust factors
+        self._m, self._f, self._drag = e((3, b)), e((3, b)), e((3, b))
+        self._qq, self._pq = e((4, b)), e((2, b))
+        self._w5, self._h5, self._c2 = e((5, b)), e((5, b)), e((3, b))
+        self._hw, self._pr = e((3, b)), e((3, 4, b))
+        self._r4 = e((4, b))
 
     def derivative(self, x, cmd, f_ext, m_ext, out):
-        """``Plant.derivative`` into ``out`` (21, B). Shared subexpressions are computed once, and the
-        J_xz terms are dropped when every J_xz is 0 (x - 0 * y == x for finite y): the same doubles."""
-        vel = x[3:6]
+        """``Plant.derivative`` into ``out`` (21, B), reading rows 3-20 of ``x``; each row is the scalar
+        plant's expression in its order of operations (only rearrangements that give the same doubles:
+        a + b == b + a, -(a + b) == -a - b, x - 0 * y == x for finite y when every J_xz is 0, and
+        scaling by a power of two)."""
+        mul, add, sub = np.multiply, np.add, np.subtract
         a, b, c, d = x[6], x[7], x[8], x[9]
-        p, q, r = x[10], x[11], x[12]
-        o1, o2, o3, o4 = o = np.minimum(np.maximum(x[13:17], 0.0), self.omega_max)
-        w1, w2, w3, w4 = o * o
-        k = self.k
-        neg_thrust = -(self.kt * (w1 + w2 + w3 + w4))
-        jrs = self.jr * (-o1 + o2 - o3 + o4)
-        mx = k * (-w1 - w2 + w3 + w4) + jrs * q + m_ext[0]
-        my = k * (w1 - w2 - w3 + w4) - jrs * p + m_ext[1]
-        mz = self.kd * (-w1 + w2 - w3 + w4) + m_ext[2]
-        drag = self.cdv_col * vel * abs(vel)
-        t2 = neg_thrust * 2.0
-        m = self.m
-        np.divide(t2 * (b * d + a * c) - drag[0] + f_ext[0], m, out=out[3])
-        np.divide(t2 * (c * d - a * b) - drag[1] + f_ext[1], m, out=out[4])
-        np.divide(neg_thrust * (a * a - b * b - c * c + d * d) + self.mg - drag[2] + f_ext[2], m, out=out[5])
-        jxx, jyy, jzz, jxz = self.j
-        ixx, iyy, izz, ixz = self.jinv
+        p, q = x[10], x[11]
+        vel, quat, omega = x[3:6], x[6:10], x[10:13]
+        o = np.maximum(x[13:17], 0.0, out=self._o)
+        np.minimum(o, self.omega_max, out=o)
+        w = mul(o, o, out=self._w)
+        # rotor sums in the scalar order: s[0] = w1 + w2 + w3 + w4 (thrust), s[1] = -w1 - w2 + w3 + w4 (mx),
+        # s[2] = w1 - w2 - w3 + w4 (my), s[3] = -w1 + w2 - w3 + w4 (mz)
+        s, a2 = self._sums, self._a
+        add(w[0], w[1], out=a2[0])
+        sub(w[0], w[1], out=a2[1])
+        add(a2, w[2], out=s[0::3])
+        sub(w[2], a2[0], out=s[1])
+        sub(a2[1], w[2], out=s[2])
+        add(s[0:3], w[3], out=s[0:3])
+        sub(w[3], s[3], out=s[3])
+        v = self._v
+        jrs = sub(o[1], o[0], out=v[0])
+        jrs -= o[2]
+        jrs += o[3]
+        jrs *= self.jr
+        mul(jrs, x[11:9:-1], out=v[1:3])  # (jrs q, jrs p)
+        mom = mul(self.k_moment, s[1:4], out=self._m)
+        mom[0] += v[1]
+        mom[1] -= v[2]
+        mom += m_ext
+        # forces: F = R (0, 0, -T) + m g e_z - C v|v| + F_ext, over m
+        t2, nt = mul(self.neg_2kt, s[0], out=v[3]), mul(self.neg_kt, s[0], out=v[4])
+        f, pq = self._f, self._pq
+        mul(x[7:9], d, out=pq)  # (b d, c d)
+        mul(x[8:6:-1], a, out=v[1:3])  # (a c, a b)
+        add(pq[0], v[1], out=f[0])
+        sub(pq[1], v[2], out=f[1])
+        f[0:2] *= t2
+        qq = mul(quat, quat, out=self._qq)
+        sub(qq[0], qq[1], out=f[2])
+        f[2] -= qq[2]
+        f[2] += qq[3]
+        f[2] *= nt
+        f[2] += self.mg
+        drag = mul(self.cdv, vel, out=self._drag)
+        drag *= np.abs(vel, out=self._c2)
+        f -= drag
+        f += f_ext
+        np.divide(f, self.m, out=out[3:6])
+        # Euler: J omega_dot = M - omega x (J omega)
+        w5, h5, cr = self._w5, self._h5, self._c2
+        w5[0:3] = omega
+        w5[3:5] = omega[0:2]
+        mul(self.j_diag, omega, out=h5[0:3])
+        if not self.no_jxz:
+            jxz = self.j[3]
+            h5[0] -= jxz * x[12]
+            h5[2] -= jxz * p
+        h5[3:5] = h5[0:2]
+        gyro = mul(w5[1:4], h5[2:5], out=self._hw)  # (q hz, r hx, p hy)
+        gyro -= mul(w5[2:5], h5[1:4], out=cr)  # - (r hy, p hz, q hx)
+        tq = sub(mom, gyro, out=mom)
         if self.no_jxz:
-            hx, hy, hz = jxx * p, jyy * q, jzz * r
+            mul(self.jinv_diag, tq, out=out[10:13])
         else:
-            hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
-        tx = mx - (q * hz - r * hy)
-        ty = my - (r * hx - p * hz)
-        tz = mz - (p * hy - q * hx)
+            ixx, iyy, izz, ixz = self.jinv
+            add(ixx * tq[0], ixz * tq[2], out=out[10])
+            mul(iyy, tq[1], out=out[11])
+            add(ixz * tq[0], izz * tq[2], out=out[12])
+        # eq. 5 with the rates halved (exact): 0.5 (-b p - c q - d r, a p - d q + c r, d p + a q - b r,
+        # -c p + b q + a r)
+        hw = mul(omega, 0.5, out=self._hw)
+        pr = mul(quat, hw[:, None, :], out=self._pr)  # pr[i, j]: component j of q times rate i
+        dq, r4 = out[6:10], self._r4
+        add(pr[0, 1], pr[1, 2], out=r4[0])
+        sub(pr[0, 0], pr[1, 3], out=dq[1])
+        add(pr[0, 3], pr[1, 0], out=dq[2])
+        sub(pr[1, 1], pr[0, 2], out=dq[3])
+        r4[0] += pr[2, 3]
+        np.negative(r4[0], out=dq[0])
+        dq[1] += pr[2, 2]
+        dq[2] -= pr[2, 1]
+        dq[3] += pr[2, 0]
+        # position and rotors
         out[0:3] = vel
-        # eq. 5 as three (4, B) products: rows (-b, a, d, -c) p + (-c, -d, a, b) q + (-d, c, -b, a) r, the
-        # scalar plant's sums in its order (x - y z == x + (-y) z exactly)
-        quat = x[6:10]
-        g = np.concatenate((quat, -quat))[_QUAT_ROWS]
-        np.multiply(0.5, g[0:4] * p + g[4:8] * q + g[8:12] * r, out=out[6:10])
-        if self.no_jxz:
-            np.multiply(ixx, tx, out=out[10])
-            np.multiply(izz, tz, out=out[12])
-        else:
-            np.add(ixx * tx, ixz * tz, out=out[10])
-            np.add(ixz * tx, izz * tz, out=out[12])
-        np.multiply(iyy, ty, out=out[11])
         out[13:17] = x[17:21]
-        np.subtract(self.wn2 * (cmd - x[13:17]), self.two_zw * x[17:21], out=out[17:21])
+        rot = sub(cmd, x[13:17], out=out[17:21])
+        rot *= self.wn2
+        rot -= mul(self.two_zw, x[17:21], out=self._r4)
         return out
 
-    def step(self, x, cmd, dt: float, f_ext, m_ext) -> np.ndarray:
+    def step(self, x, cmd, dt: float, f_ext, m_ext, out=None) -> np.ndarray:
         """One RK4 step with the command and disturbances held; quaternion renormalized, rotors limited.
 
-        The stage sums are formed in place, in ``Plant.step``'s order (a + b == b + a exactly)."""
+        Into ``out`` (a new array without it), which must not be ``x``. The stage sums are formed in
+        place, in ``Plant.step``'s order (a + b == b + a exactly)."""
         f = self.derivative
         k1, k2, k3, k4 = self._k
-        t = self._tmp
+        st, t = self._s[3:], self._t
+        x3 = x[3:]
         f(x, cmd, f_ext, m_ext, k1)
         h = 0.5 * dt
-        f(np.add(x, np.multiply(h, k1, out=t), out=t), cmd, f_ext, m_ext, k2)
-        f(np.add(x, np.multiply(h, k2, out=t), out=t), cmd, f_ext, m_ext, k3)
-        f(np.add(x, np.multiply(dt, k3, out=t), out=t), cmd, f_ext, m_ext, k4)
-        s = dt / 6.0
+        np.multiply(k1[3:], h, out=st)
+        st += x3
+        f(self._s, cmd, f_ext, m_ext, k2)
+        np.multiply(k2[3:], h, out=st)
+        st += x3
+        f(self._s, cmd, f_ext, m_ext, k3)
+        np.multiply(k3[3:], dt, out=st)
+        st += x3
+        f(self._s, cmd, f_ext, m_ext, k4)
         np.add(k2, k3, out=t)
         t *= 2.0
-        np.add(k1, t, out=t)
+        t += k1
         t += k4
-        t *= s
-        y = x + t
-        n = np.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-        y[6:10] /= n
-        om = self.omega_max
+        t *= dt / 6.0
+        y = np.add(x, t, out=out)
+        qy = y[6:10]
+        qq = np.multiply(qy, qy, out=self._qq)
+        n = np.add(qq[0], qq[1], out=self._v[5])
+        n += qq[2]
+        n += qq[3]
+        qy /= np.sqrt(n, out=n)
         rot, rate = y[13:17], y[17:21]
-        if not (rot.min() >= 0.0 and (rot <= om).all()):
+        if not (rot.min() >= 0.0 and rot.max() <= self.om_min):
+            om = self.omega_max
             low, high = rot < 0.0, rot > om
             rate[low & (rate < 0.0)] = 0.0
             rate[high & (rate > 0.0)] = 0.0
@@ -146,94 +219,151 @@ class NormalStream:
 _CHANNEL_ROWS = ((0, 3), (3, 6), (6, 10), (10, 13))  # pos, vel, q, omega in the state
 
 
+class _NoNoise:
+    """A stand-in noise source for the scalar sensors built only for their delays and noise constants."""
+
+    @staticmethod
+    def gauss(mu: float, sigma: float) -> float:
+        return mu
+
+
+def _sensor_constants(scenario: Scenario, x0: PlantState):
+    """(delays in periods (4,), (sigma, phi, drive) per noise channel or None), from the scalar sensor's own
+    rounding and arithmetic."""
+    s = NavSensor(scenario, x0, _NoNoise())
+    delays = tuple(len(d.buf) - 1 for d in (s.d_pos, s.d_vel, s.d_att, s.d_rate))
+    if s.noise is None:
+        return delays, None
+    return delays, tuple((g.sigma, g.phi, g.drive) for group in s.noise for g in group)
+
+
 class BatchNavSensor:
     """``NavSensor`` for B vehicles: per-vehicle delays and Gauss-Markov noise from per-vehicle streams.
 
     The channels with noise (sigma > 0) must be the same for every vehicle of a batch, so each vehicle's
     stream is consumed in the scalar sensor's order: the initial values, then one number per channel and
     period.
+
+    The delay lines are one ring of 2 D slots (D: the longest delay plus one) holding each state twice, at
+    slot k mod D and k mod D + D, so every row's delayed value is one flat ``take`` without a modulo.
     """
 
     def __init__(self, scenarios: list[Scenario], x0: np.ndarray, seeds: list | None, chunk_periods: int = 250):
         self.b = b = len(scenarios)
-        sensors = [NavSensor(s, PlantState.from_array(x0[:, i].tolist())) for i, s in enumerate(scenarios)]
-        # delays in periods, per signal, from the scalar sensor's own rounding
-        self.delay = np.array([[len(getattr(s, n).buf) - 1 for s in sensors]
-                               for n in ("d_pos", "d_vel", "d_att", "d_rate")])
-        self.hist = np.empty((int(self.delay.max()) + 1, 13, b))
+        cache: dict = {}
+        consts = []
+        for i, s in enumerate(scenarios):
+            key = (s.control_hz, s.delay_position_s, s.delay_velocity_s, s.delay_attitude_s, s.delay_rate_s, s.noise)
+            if key not in cache:
+                cache[key] = _sensor_constants(s, PlantState.from_array(x0[:, i].tolist()))
+            consts.append(cache[key])
+        self.delay = np.array([c[0] for c in consts], dtype=np.int64).T  # (4, B), periods per signal
+        self.depth = d = int(self.delay.max()) + 1 if b else 1
+        self.hist = np.empty((2 * d, 13, b))
         self.hist[:] = x0[0:13]
-        self.lanes = np.arange(b)[None, :]
-        self.rows = np.arange(13)[:, None]
-        self.row_delay = np.repeat(self.delay, [r1 - r0 for r0, r1 in _CHANNEL_ROWS], axis=0)  # (13, B)
+        self.flat = self.hist.reshape(-1)
+        row_delay = np.repeat(self.delay, [r1 - r0 for r0, r1 in _CHANNEL_ROWS], axis=0)  # (13, B)
+        self.offset = np.arange(13 * b, dtype=np.int64).reshape(13, b) - row_delay * (13 * b)
+        self.index = np.empty((13, b), np.int64)
+        self.nav = np.empty((13, b))
         self.k = 0
         self.noise = None
-        if sensors[0].noise is not None:
-            self._init_noise(sensors, seeds, chunk_periods)
+        if b and consts[0][1] is not None:
+            self._init_noise(consts, seeds, chunk_periods)
 
-    def _init_noise(self, sensors, seeds, chunk_periods: int) -> None:
-        if any(s.noise is None for s in sensors):
+    def _init_noise(self, consts, seeds, chunk_periods: int) -> None:
+        if any(c[1] is None for c in consts):
             raise ValueError("navigation noise must be on for every vehicle of a batch or for none")
-        gms = [[g for group in s.noise for g in group] for s in sensors]
-        sigma = np.array([[g.sigma for g in row] for row in gms]).T  # (12, B)
+        sigma, phi, drive = (np.array([[ch[j] for ch in c[1]] for c in consts]).T for j in range(3))  # (12, B)
         active = sigma > 0.0
         if not (active == active[:, :1]).all():
             raise ValueError("the navigation channels with noise must be the same for every vehicle of a batch")
         self.active = np.flatnonzero(active[:, 0])
-        self.phi = np.array([[g.phi for g in row] for row in gms]).T
-        self.drive = np.array([[g.drive for g in row] for row in gms]).T
+        self.phi, self.drive = phi, drive
         self.gens = [np.random.Generator(np.random.PCG64(s)) for s in seeds]
         n_act = len(self.active)
         self.chunk_periods = chunk_periods
-        self.z = np.empty((0, n_act, self.b))
-        self.zi = 0
+        self.z = np.empty((self.b, chunk_periods, n_act))  # per vehicle: its stream, period by period
+        self.zi = chunk_periods
         self.gm = np.zeros((12, self.b))
+        self._gm_tmp = np.empty((12, self.b))
+        self._e, self._qn = np.empty((5, self.b)), np.empty((5, self.b))
+        self._p3 = np.empty((4, 3, self.b))
+        self._q4 = np.empty((4, self.b))
         if n_act:
             z0 = np.array([g.standard_normal(n_act) for g in self.gens]).T  # (n_act, B)
             self.gm[self.active] = 0.0 + z0 * sigma[self.active]
         self.noise = True
 
     def _normals(self) -> np.ndarray:
-        if self.zi == len(self.z):
-            n_act, k = len(self.active), self.chunk_periods
-            self.z = np.array([g.standard_normal(k * n_act).reshape(k, n_act) for g in self.gens]).transpose(1, 2, 0)
+        """This period's numbers, (n_act, B): a strided view of the chunk drawn stream by stream."""
+        if self.zi == self.chunk_periods:
+            z = self.z.reshape(self.b, -1)
+            for i, g in enumerate(self.gens):
+                g.standard_normal(out=z[i])
             self.zi = 0
-        z = self.z[self.zi]
+        zt = self.z[:, self.zi].T
         self.zi += 1
-        return z
+        return zt
 
     def record(self, x: np.ndarray) -> None:
         self.k += 1
-        self.hist[self.k % len(self.hist)] = x[0:13]
+        s = self.k % self.depth
+        self.hist[s] = x[0:13]
+        self.hist[s + self.depth] = x[0:13]
 
-    def _delayed(self) -> np.ndarray:
-        """The 13 navigation rows of the state, each as old as its signal's delay, in one gather."""
-        slot = np.maximum(self.k - self.row_delay, 0) % len(self.hist)
-        return self.hist[slot, self.rows, self.lanes]
+    def measure_rows(self) -> np.ndarray:
+        """The 13 navigation rows (pos, vel, q, omega) as reported now, (13, B). The array is reused by the
+        next call."""
+        np.add(self.offset, (self.k % self.depth + self.depth) * self.hist.shape[1] * self.b, out=self.index)
+        nav = np.take(self.flat, self.index, out=self.nav)
+        if self.noise is not None:
+            self._add_noise(nav)
+        return nav
 
     def measure(self):
-        """(pos (3, B), vel (3, B), q (4, B), omega (3, B)) as reported now."""
-        nav = self._delayed()
-        pos, vel, q, w = nav[0:3], nav[3:6], nav[6:10], nav[10:13]
-        if self.noise is None:
-            return pos, vel, q, w
+        """(pos (3, B), vel (3, B), q (4, B), omega (3, B)) as reported now (views of ``measure_rows``)."""
+        nav = self.measure_rows()
+        return nav[0:3], nav[3:6], nav[6:10], nav[10:13]
+
+    def _add_noise(self, nav: np.ndarray) -> None:
         gm, act = self.gm, self.active
         if len(act) == 12:
-            self.gm = gm = self.phi * gm + self.drive * self._normals()
+            gm *= self.phi
+            gm += np.multiply(self.drive, self._normals(), out=self._gm_tmp)
         elif len(act):
             gm[act] = self.phi[act] * gm[act] + self.drive[act] * self._normals()
-        pos = pos + gm[0:3]
-        vel = vel + gm[3:6]
-        e0, e1, e2 = gm[6], gm[7], gm[8]
-        a1, b1, c1, d1 = q
-        a2, b2, c2, d2 = 1.0, 0.5 * e0, 0.5 * e1, 0.5 * e2
-        qa = a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2
-        qb = a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2
-        qc = a1 * c2 - b1 * d2 + c1 * a2 + d1 * b2
-        qd = a1 * d2 + b1 * c2 - c1 * b2 + d1 * a2
-        n = np.sqrt(qa * qa + qb * qb + qc * qc + qd * qd)
-        q = np.array([qa / n, qb / n, qc / n, qd / n])
-        w = w + gm[9:12]
-        return pos, vel, q, w
+        nav[0:6] += gm[0:6]
+        nav[10:13] += gm[9:12]
+        # q (x) (1, e / 2), then normalized: qmul and qnormalize in their order (x * 1.0 == x)
+        e, qn, p = self._e, self._qn, self._p3
+        np.multiply(gm[6:9], 0.5, out=e[0:3])  # (b2, c2, d2)
+        e[3:5] = e[0:2]
+        a1 = nav[6]
+        qn[0:3] = nav[7:10]  # (b1, c1, d1)
+        qn[3:5] = qn[0:2]
+        np.multiply(a1, e[0:3], out=p[0])  # a1 (b2, c2, d2)
+        np.multiply(qn[0:3], e[0:3], out=p[1])  # (b1 b2, c1 c2, d1 d2)
+        np.multiply(qn[1:4], e[2:5], out=p[2])  # (c1 d2, d1 b2, b1 c2)
+        np.multiply(qn[2:5], e[1:4], out=p[3])  # (d1 c2, b1 d2, c1 b2)
+        q = self._q4
+        np.subtract(a1, p[1, 0], out=q[0])
+        q[0] -= p[1, 1]
+        q[0] -= p[1, 2]
+        np.add(p[0, 0], qn[0], out=q[1])
+        q[1] += p[2, 0]
+        q[1] -= p[3, 0]
+        np.subtract(p[0, 1], p[3, 1], out=q[2])
+        q[2] += qn[1]
+        q[2] += p[2, 1]
+        np.add(p[0, 2], p[2, 2], out=q[3])
+        q[3] -= p[3, 2]
+        q[3] += qn[2]
+        sq = np.multiply(q, q, out=nav[6:10])
+        n = np.add(sq[0], sq[1], out=e[0])
+        n += sq[2]
+        n += sq[3]
+        np.divide(q, np.sqrt(n, out=n), out=nav[6:10])
 
 
 class BatchPulses:
@@ -280,6 +410,7 @@ class BatchWorld:
         self.b = len(vehicles)
         self.plant = BatchPlant(vehicles)
         self.x = np.array([initial_state(v, s).to_array() for v, s in zip(vehicles, scenarios)]).T.copy()
+        self._next = np.empty((2, *self.x.shape))  # the substeps' states, in turn
         self.sensor = BatchNavSensor(scenarios, self.x, noise_seeds)
         self.pulses = BatchPulses(scenarios)
         self.period_ms = 1000 // s0.control_hz
@@ -295,10 +426,14 @@ class BatchWorld:
         live = self.pulses.live(t0, t0 + self.substeps * dt)
         for k in range(self.substeps):
             f, m = self.pulses.external(t0 + k * dt, live)
-            x = plant.step(x, cmd, dt, f, m)
-        self.x = np.where(moving, x, self.x)
+            x = plant.step(x, cmd, dt, f, m, out=self._next[k % 2])
+        np.copyto(self.x, x, where=moving)
         self.tick += 1
         self.sensor.record(self.x)
 
     def sample(self):
         return self.sensor.measure()
+
+    def sample_rows(self) -> np.ndarray:
+        """``sample`` as one (13, B) array (reused by the next call)."""
+        return self.sensor.measure_rows()

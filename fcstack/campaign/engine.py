@@ -29,12 +29,16 @@ def f32(x: np.ndarray) -> np.ndarray:
     return x.astype(np.float32).astype(np.float64)
 
 
-def wire(pos, vel, q, w):
-    """``fcstack.sim.run.wire_sample`` per lane: ((pos, vel, q, w), lanes whose quaternion is refused)."""
-    q0, q1, q2, q3 = f32(q)
-    norm = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+def wire(nav: np.ndarray):
+    """``fcstack.sim.run.wire_sample`` per lane on the 13 navigation rows (pos, vel, q, omega):
+    ((pos, vel, q, w), lanes whose quaternion is refused)."""
+    x = f32(nav)
+    q = x[6:10]
+    sq = q * q
+    norm = np.sqrt(sq[0] + sq[1] + sq[2] + sq[3])
     bad = ~(abs(norm - 1.0) <= QUAT_NORM_TOL)
-    return (f32(pos), f32(vel), np.array([q0 / norm, q1 / norm, q2 / norm, q3 / norm]), f32(w)), bad
+    q /= norm
+    return (x[0:3], x[3:6], q, x[10:13]), bad
 
 
 @dataclass
@@ -73,7 +77,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
         for k in range(n + 1):
             t = world.t_s
             ref = reference(t)
-            nav, bad_nav = wire(*world.sample())
+            nav, bad_nav = wire(world.sample_rows())
             raw = ctrl.step(nav, ref, t)
             cmd = f32(raw)
             x = world.x
