@@ -256,10 +256,20 @@ def machine() -> dict:
             "cpus": os.cpu_count()}
 
 
-def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
+def _campaign_targets(c: dict) -> dict:
+    return {"campaign_vehicle_s_per_s_per_core>=1000": max(c["vehicle_s_per_s_per_core"].values()) >= 1000,
+            "campaign_2_workers>=1.7x": c["scaling"]["speedup_2_vs_1_workers"] >= 1.7}
+
+
+def run_bench(quick: bool = False, soak_s: float = 0.0, only: str | None = None) -> dict:
     """Every figure, measured in this one run. ``soak_s``: also fly a lockstep hover this long (simulated)
-    and report both processes' memory after the first minute and at the end."""
+    and report both processes' memory after the first minute and at the end. ``only="campaign"``: that
+    section alone."""
     out = {"machine": machine()}
+    if only == "campaign":
+        out["campaign"] = bench_campaign(quick)
+        out["targets"] = _campaign_targets(out["campaign"])
+        return out
     out.update(bench_controller(2000 if quick else 10000))
     out.update(bench_codec(2000 if quick else 20000))
     out["codec_vs_pymavlink"] = bench_codec_vs_pymavlink(500 if quick else 2000)
@@ -283,7 +293,5 @@ def run_bench(quick: bool = False, soak_s: float = 0.0) -> dict:
         "lockstep_with_hog>=10": out["lockstep_busy_machine"]["real_time_factor_with_hog"] >= 10,
         "lockstep_idle>=30": out["lockstep_busy_machine"]["real_time_factor_idle"] >= 30,
     }
-    c = out["campaign"]
-    out["targets"]["campaign_vehicle_s_per_s_per_core>=1000"] = max(c["vehicle_s_per_s_per_core"].values()) >= 1000
-    out["targets"]["campaign_2_workers>=1.7x"] = c["scaling"]["speedup_2_vs_1_workers"] >= 1.7
+    out["targets"].update(_campaign_targets(out["campaign"]))
     return out

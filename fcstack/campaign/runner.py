@@ -33,6 +33,10 @@ from fcstack.campaign.spec import CampaignError, CampaignSpec, load_campaign
 from fcstack.campaign.summary import format_summary, plot_campaign, summarize
 from fcstack.plots import PlotError
 
+# One thread per worker process: the engine is single-threaded numpy, and a BLAS or OpenMP pool per worker
+# would only contend with the other workers for the cores.
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
 TRACK_EVERY = 50  # control periods between the stored track points (5 Hz at 250 Hz)
 
 # progress(draws done, draws in all): called once before the first batch and after each one
@@ -58,6 +62,12 @@ class RunInfo:
     scheduler: str
 
 
+def local_cluster(workers: int) -> LocalCluster:
+    """A local Dask cluster of ``workers`` processes, one thread each (``WORKER_ENV``)."""
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                        silence_logs=40, env=WORKER_ENV)
+
+
 def _client(scheduler: str | None, workers: int | None):
     if scheduler:
         try:
@@ -66,8 +76,7 @@ def _client(scheduler: str | None, workers: int | None):
             raise CampaignError(f"--scheduler {scheduler}: cannot connect: {e}") from None
         return client, None, scheduler
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=40)
+    cluster = local_cluster(n)
     return Client(cluster), cluster, f"local cluster, {n} worker processes"
 
 

@@ -147,7 +147,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    out = run_bench(args.quick, args.soak)
+    out = run_bench(args.quick, args.soak, args.only)
     if args.json:
         print_json(out)
     else:

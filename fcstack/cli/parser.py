@@ -239,6 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--soak", type=float, default=0.0, metavar="S",
                    help="also fly a lockstep hover of S simulated seconds (3600: an hour) and report both processes' "
                    "memory after the first minute and at the end")
+    p.add_argument("--only", choices=("campaign",), help="measure one section only (campaign: the vectorized "
+                   "engine per batch size beside the scalar path, and 2 Dask workers against 1)")
 
     p = sub.add_parser("gains", help="check a gain set: loop margins, delay tolerance, time-scale separation",
                        description="Gain-set tools.")

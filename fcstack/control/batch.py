@@ -211,6 +211,12 @@ def body_rates_from_thrust(r0, r0_dot, yaw, yaw_rate_rad_s: float):
     return tuple(np.where(undefined, 0.0, x) for x in (p, q, r))
 
 
+def _integrated(integrate, integ, err, dt: float):
+    """integ + err dt in the lanes that integrate (``None``: all of them), integ in the others."""
+    step = integ + err * dt
+    return step if integrate is None else np.where(integrate, step, integ)
+
+
 def _sin_cos(yaw: np.ndarray):
     """(sin, cos) of per-lane headings: with ``math`` on the shared value, as the scalar code computes it."""
     y0 = float(yaw[0])
@@ -293,14 +299,14 @@ class BatchTlc:
     def step(self, nav, ref, t_s: float) -> np.ndarray:
         """Motor speed command Omega_1..4 (rad/s), shape (4, B), answering one navigation sample per lane."""
         p_sen, v_sen, q_sen, w_sen = nav
-        integrate = ~self.saturated
+        integrate = None if not self.saturated.any() else ~self.saturated  # None: every lane integrates
         dt = self.dt
         g = self.gains
         # position outer (PositionOuter.step)
         p_nom = ref.pos_ned_m
         d = self.po_diff.step(np.array(p_nom))
         e = p_sen - _c(p_nom)
-        self.po_integ = np.where(integrate, self.po_integ + e * dt, self.po_integ)
+        self.po_integ = _integrated(integrate, self.po_integ, e, dt)
         v_nom = _c(ref.vel_ned_m_s) if g.analytic_reference_derivatives else _c(d)
         v_com = v_nom - self.po_kp * e - self.po_ki * self.po_integ
         # position inner (PositionInner.step)
@@ -312,7 +318,7 @@ class BatchTlc:
         else:
             dv = _c(a_ref) + self.pi_diff.step(v_in - _c(ref.vel_ned_m_s))
         e = v_sen - v_com
-        self.pi_integ = np.where(integrate, self.pi_integ + e * dt, self.pi_integ)
+        self.pi_integ = _integrated(integrate, self.pi_integ, e, dt)
         f_nom = self.m * dv
         f_com = f_nom - self.pi_kp * e - self.pi_ki * self.pi_integ
         v_head = v_nom[:, 0]
@@ -354,7 +360,7 @@ class BatchTlc:
         else:
             p, q, r = omega_ff
         err = q_sen - q_com
-        self.ao_integ = np.where(integrate, self.ao_integ + err * self.dt, self.ao_integ)
+        self.ao_integ = _integrated(integrate, self.ao_integ, err, self.dt)
         cx, cy, cz = outer_feedback(q_nom, (p, q, r), err, self.ao_integ, self.ao_a1, self.ao_a2, self.body_axes)
         return np.array([p - cx, q - cy, r - cz]), np.array([p, q, r])
 
@@ -362,6 +368,6 @@ class BatchTlc:
         """AttitudeInner.step: M_com (3, B)."""
         dp, dq, dr = self.ai_diff.step(omega_in)
         err = omega_sen - omega_com
-        self.ai_integ = integ = np.where(integrate, self.ai_integ + err * self.dt, self.ai_integ)
+        self.ai_integ = integ = _integrated(integrate, self.ai_integ, err, self.dt)
         _, m_com = inner_moments(self.j, omega_in, (dp, dq, dr), err, integ, self.ai_a1, self.ai_a2)
         return np.array(m_com)

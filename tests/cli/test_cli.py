@@ -104,5 +104,5 @@ def test_bench_quick_reports_every_figure():
     # Speed is what the bench measures, not what a test asserts: the figures exist and are positive.
     assert d["controller_step"]["median_us"] > 0 and d["lockstep"]["real_time_factor"] > 0
     c = d["campaign"]
-    assert set(c["vehicle_s_per_s_per_core"]) == {"1", "64", "512"} and c["scalar_vehicle_s_per_s"] > 0
+    assert set(c["vehicle_s_per_s_per_core"]) == {"1", "64", "512", "2048"} and c["scalar_vehicle_s_per_s"] > 0
     assert c["scaling"]["speedup_2_vs_1_workers"] > 0
