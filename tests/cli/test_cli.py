@@ -105,4 +105,7 @@ def test_bench_quick_reports_every_figure():
     assert d["controller_step"]["median_us"] > 0 and d["lockstep"]["real_time_factor"] > 0
     c = d["campaign"]
     assert set(c["vehicle_s_per_s_per_core"]) == {"1", "64", "512", "2048"} and c["scalar_vehicle_s_per_s"] > 0
-    assert c["scaling"]["speedup_2_vs_1_workers"] > 0
+    sc = c["scaling"]
+    assert sc["speedup_2_vs_1_workers"] > 0 and len(sc["speedup_per_round"]) == sc["rounds"] == 2
+    # every worker runs one thread, with the numeric libraries held to one thread too
+    assert sc["threads_per_worker"] == [1] and set(sc["worker_threads"]["env"].values()) == {"1"}

@@ -8,8 +8,9 @@ import numpy as np
 
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.params import Noise, Pulse
-from sitl.batch import BatchWorld, NormalStream
-from sitl.world import World
+from sitl.batch import BatchPlant, BatchWorld, NormalStream
+from sitl.plant import Plant
+from sitl.world import World, initial_state
 
 
 def dispersed(n: int, seed: int = 3):
@@ -61,3 +62,30 @@ def test_a_frozen_vehicle_keeps_its_state_and_the_others_move_on():
     assert list(batch.x[:, 1]) == list(x1)
     assert list(batch.x[:, 0]) == list(alone.x[:, 0])
     assert np.isfinite(batch.x).all()
+
+
+def test_batch_plant_matches_the_scalar_plant_through_rotor_limits_and_cross_inertia():
+    """Commands beyond omega_max and below zero drive the rotor limits of ``Plant.step_array``; one vehicle
+    with J_xz != 0 takes the full-inertia branch for the whole batch. Bit for bit, step by step."""
+    rng = np.random.default_rng(5)
+    v0 = load_vehicle()
+    vehicles = [replace(v0, mass_kg=v0.mass_kg * rng.uniform(0.8, 1.2), omega_max_rad_s=v0.omega_max_rad_s
+                        * rng.uniform(0.9, 1.1), jxz=0.002 if i == 2 else 0.0) for i in range(4)]
+    plant, scalars = BatchPlant(vehicles), [Plant(v) for v in vehicles]
+    assert not plant.no_jxz
+    x = np.array([initial_state(v, load_scenario("case-b")).to_array() for v in vehicles]).T.copy()
+    xs = [x[:, i].tolist() for i in range(4)]
+    f_ext, m_ext = rng.normal(size=(3, 4)), 0.1 * rng.normal(size=(3, 4))
+    out = np.empty((2, 21, 4))
+    hit_high = hit_low = False
+    om = np.array([v.omega_max_rad_s for v in vehicles])
+    for k in range(400):
+        if k % 100 == 0:  # held long enough for the rotors to reach a limit
+            cmd = om * rng.choice([-0.6, 0.5, 1.8], (4, 4))
+        x = plant.step(x, cmd, 0.001, f_ext, m_ext, out=out[k % 2])
+        for i, p in enumerate(scalars):
+            xs[i] = p.step_array(xs[i], tuple(cmd[:, i]), 0.001, tuple(f_ext[:, i]), tuple(m_ext[:, i]))
+            assert list(x[:, i]) == xs[i], (k, i)
+        hit_low |= bool((x[13:17] == 0.0).any())
+        hit_high |= bool((x[13:17] == plant.omega_max).any())
+    assert hit_low and hit_high
