@@ -16,6 +16,7 @@ import numpy as np
 
 from fcstack.core.params import Scenario, Vehicle
 from fcstack.core.types import PlantState
+from sitl import batch_kernel
 from sitl.plant import STATE_SIZE, Plant
 from sitl.sensors import NavSensor
 from sitl.world import World, initial_state
@@ -40,6 +41,7 @@ class BatchPlant:
         self.jinv = tuple(np.array([p.jinv[i] for p in plants]) for i in range(4))
         self.mg = np.array([p.m * p.g for p in plants])  # the scalar plant's m * self.g, once
         self.no_jxz = not self.j[3].any()
+        self.constants = np.array([p.constants for p in plants]).T.copy()  # (18, B), for ``batch_kernel``
         self.om_min = float(self.omega_max.min()) if b else 0.0
         # -kt and -2 kt: the scalar plant's -thrust and -thrust * 2.0 (a power of two scales exactly)
         self.neg_kt, self.neg_2kt = -self.kt, -2.0 * self.kt
@@ -401,9 +403,13 @@ class BatchPulses:
 
 class BatchWorld:
     """``World`` for B vehicles. ``advance(cmd, moving)`` runs one control period for the vehicles in
-    ``moving``; the others keep their state (frozen)."""
+    ``moving``; the others keep their state (frozen).
 
-    def __init__(self, vehicles: list[Vehicle], scenarios: list[Scenario], noise_seeds: list | None = None):
+    ``compiled``: step the physics with ``sitl.batch_kernel`` (numba); default: when numba is installed.
+    Either way the same doubles."""
+
+    def __init__(self, vehicles: list[Vehicle], scenarios: list[Scenario], noise_seeds: list | None = None,
+                 compiled: bool | None = None):
         s0 = scenarios[0]
         if any((s.control_hz, s.physics_hz) != (s0.control_hz, s0.physics_hz) for s in scenarios):
             raise ValueError("every vehicle of a batch needs the same control and physics rates")
@@ -417,6 +423,11 @@ class BatchWorld:
         self.substeps = s0.substeps
         self.dt_phys = 1.0 / s0.physics_hz
         self.tick = 0
+        self.compiled = batch_kernel.AVAILABLE if compiled is None else compiled
+        if self.compiled and not batch_kernel.AVAILABLE:
+            raise ValueError("the compiled physics needs numba (pip install 'fcstack[fast]')")
+        self._f = np.zeros((self.substeps, 3, self.b))
+        self._m = np.zeros((self.substeps, 3, self.b))
 
     t_s = World.t_s
 
@@ -424,9 +435,16 @@ class BatchWorld:
         x, plant, dt = self.x, self.plant, self.dt_phys
         t0 = self.t_s
         live = self.pulses.live(t0, t0 + self.substeps * dt)
-        for k in range(self.substeps):
-            f, m = self.pulses.external(t0 + k * dt, live)
-            x = plant.step(x, cmd, dt, f, m, out=self._next[k % 2])
+        if self.compiled:
+            for k in range(self.substeps):
+                self._f[k], self._m[k] = self.pulses.external(t0 + k * dt, live)
+            x = self._next[0]
+            batch_kernel.advance(self.x, np.ascontiguousarray(cmd, dtype=float), self._f, self._m, plant.constants,
+                                 dt, x)
+        else:
+            for k in range(self.substeps):
+                f, m = self.pulses.external(t0 + k * dt, live)
+                x = plant.step(x, cmd, dt, f, m, out=self._next[k % 2])
         np.copyto(self.x, x, where=moving)
         self.tick += 1
         self.sensor.record(self.x)

@@ -19,6 +19,50 @@ from fcstack.core.types import PlantState
 STATE_SIZE = 21
 
 
+def rates(x, c0, c1, c2, c3, fx_ext, fy_ext, fz_ext, mx_ext, my_ext, mz_ext, constants) -> tuple[float, ...]:
+    """dx/dt of the flat state for the motor command (c0..c3) and the external force and moment.
+
+    Plain arithmetic on floats and indexable sequences, so ``sitl.batch_kernel`` compiles this very
+    function for its per-vehicle loop: one source for both, the same doubles. ``constants``: ``Plant.constants``.
+    """
+    m, g, cdv, k, kt, kd, jr, om, wn2, tzw, jxx, jyy, jzz, jxz, ixx, iyy, izz, ixz = constants
+    vx, vy, vz = x[3], x[4], x[5]
+    a, b, c, d = x[6], x[7], x[8], x[9]
+    p, q, r = x[10], x[11], x[12]
+    o1 = min(max(x[13], 0.0), om)
+    o2 = min(max(x[14], 0.0), om)
+    o3 = min(max(x[15], 0.0), om)
+    o4 = min(max(x[16], 0.0), om)
+    w1, w2, w3, w4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
+    thrust = kt * (w1 + w2 + w3 + w4)
+    s = -o1 + o2 - o3 + o4
+    mx = k * (-w1 - w2 + w3 + w4) + jr * s * q + mx_ext
+    my = k * (w1 - w2 - w3 + w4) - jr * s * p + my_ext
+    mz = kd * (-w1 + w2 - w3 + w4) + mz_ext
+    # F = R (0, 0, -T) + m g e_z - C v|v| + F_ext: only R's third column is needed
+    fx = -thrust * 2.0 * (b * d + a * c) - cdv * vx * abs(vx) + fx_ext
+    fy = -thrust * 2.0 * (c * d - a * b) - cdv * vy * abs(vy) + fy_ext
+    fz = -thrust * (a * a - b * b - c * c + d * d) + m * g - cdv * vz * abs(vz) + fz_ext
+    hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
+    tx = mx - (q * hz - r * hy)
+    ty = my - (r * hx - p * hz)
+    tz = mz - (p * hy - q * hx)
+    return (
+        vx, vy, vz,
+        fx / m, fy / m, fz / m,
+        0.5 * (-b * p - c * q - d * r),
+        0.5 * (a * p - d * q + c * r),
+        0.5 * (d * p + a * q - b * r),
+        0.5 * (-c * p + b * q + a * r),
+        ixx * tx + ixz * tz, iyy * ty, ixz * tx + izz * tz,
+        x[17], x[18], x[19], x[20],
+        wn2 * (c0 - x[13]) - tzw * x[17],
+        wn2 * (c1 - x[14]) - tzw * x[18],
+        wn2 * (c2 - x[15]) - tzw * x[19],
+        wn2 * (c3 - x[16]) - tzw * x[20],
+    )
+
+
 class Plant:
     def __init__(self, vehicle: Vehicle):
         v = vehicle
@@ -33,47 +77,12 @@ class Plant:
         self.j = (jxx, jyy, jzz, jxz)
         det = jxx * jzz - jxz * jxz  # inverse of [[jxx,0,-jxz],[0,jyy,0],[-jxz,0,jzz]]
         self.jinv = (jzz / det, 1.0 / jyy, jxx / det, jxz / det)
+        self.constants = (self.m, self.g, self.cdv, self.k, self.kt, self.kd, self.jr, self.omega_max, self.wn2,
+                          self.two_zw, *self.j, *self.jinv)
 
     def derivative(self, x, cmd, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> list[float]:
-        vx, vy, vz = x[3], x[4], x[5]
-        a, b, c, d = x[6], x[7], x[8], x[9]
-        p, q, r = x[10], x[11], x[12]
-        om = self.omega_max
-        o1, o2, o3, o4 = (min(max(x[i], 0.0), om) for i in (13, 14, 15, 16))
-        w1, w2, w3, w4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
-        k = self.k
-        thrust = self.kt * (w1 + w2 + w3 + w4)
-        s = -o1 + o2 - o3 + o4
-        jr = self.jr
-        mx = k * (-w1 - w2 + w3 + w4) + jr * s * q + m_ext[0]
-        my = k * (w1 - w2 - w3 + w4) - jr * s * p + m_ext[1]
-        mz = self.kd * (-w1 + w2 - w3 + w4) + m_ext[2]
-        # F = R (0, 0, -T) + m g e_z - C v|v| + F_ext: only R's third column is needed
-        cdv, m = self.cdv, self.m
-        fx = -thrust * 2.0 * (b * d + a * c) - cdv * vx * abs(vx) + f_ext[0]
-        fy = -thrust * 2.0 * (c * d - a * b) - cdv * vy * abs(vy) + f_ext[1]
-        fz = -thrust * (a * a - b * b - c * c + d * d) + m * self.g - cdv * vz * abs(vz) + f_ext[2]
-        jxx, jyy, jzz, jxz = self.j
-        hx, hy, hz = jxx * p - jxz * r, jyy * q, jzz * r - jxz * p
-        tx = mx - (q * hz - r * hy)
-        ty = my - (r * hx - p * hz)
-        tz = mz - (p * hy - q * hx)
-        ixx, iyy, izz, ixz = self.jinv
-        wn2, tzw = self.wn2, self.two_zw
-        return [
-            vx, vy, vz,
-            fx / m, fy / m, fz / m,
-            0.5 * (-b * p - c * q - d * r),
-            0.5 * (a * p - d * q + c * r),
-            0.5 * (d * p + a * q - b * r),
-            0.5 * (-c * p + b * q + a * r),
-            ixx * tx + ixz * tz, iyy * ty, ixz * tx + izz * tz,
-            x[17], x[18], x[19], x[20],
-            wn2 * (cmd[0] - x[13]) - tzw * x[17],
-            wn2 * (cmd[1] - x[14]) - tzw * x[18],
-            wn2 * (cmd[2] - x[15]) - tzw * x[19],
-            wn2 * (cmd[3] - x[16]) - tzw * x[20],
-        ]
+        return list(rates(x, cmd[0], cmd[1], cmd[2], cmd[3], f_ext[0], f_ext[1], f_ext[2], m_ext[0], m_ext[1], m_ext[2],
+                          self.constants))
 
     def step(self, state: PlantState, cmd, dt: float, f_ext=(0.0, 0.0, 0.0), m_ext=(0.0, 0.0, 0.0)) -> PlantState:
         """One RK4 step with the command and disturbances held; quaternion renormalized, rotors limited."""

@@ -54,11 +54,13 @@ class BatchTrace:
 
 def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle], scenarios: list[Scenario],
               noise_seeds: list, criteria: Criteria, duration_s: float | None = None, structure: str | None = None,
-              record: bool = False, record_every: int = 1) -> tuple[dict[str, np.ndarray], BatchTrace | None]:
+              record: bool = False, record_every: int = 1, compiled: bool | None = None,
+              ) -> tuple[dict[str, np.ndarray], BatchTrace | None]:
     """Fly B draws (one per plant vehicle and scenario); every scenario has the base's trajectory and rates.
 
     Returns the per-draw metrics (arrays of shape (B,)) and, with ``record``, the trace (every
-    ``record_every``-th step).
+    ``record_every``-th step). ``compiled``: the physics in numba (``sitl.batch_kernel``; default: when
+    installed) or numpy; the same numbers either way.
     """
     s0 = scenarios[0]
     if s0.mode != "position":
@@ -66,7 +68,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
     b = len(plant_vehicles)
     structure = structure or s0.structure or gains.structure
     ctrl = BatchTlc([ctrl_vehicle] * b, gains, s0.control_hz, structure)
-    world = BatchWorld(plant_vehicles, scenarios, noise_seeds)
+    world = BatchWorld(plant_vehicles, scenarios, noise_seeds, compiled)
     reference = make_reference(s0.trajectory)
     duration_s = duration_s or s0.duration_s
     n = round(duration_s * s0.control_hz)
@@ -98,7 +100,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
     return metrics.result(), trace
 
 
-def fly_draws(spec, indices, record: bool = False, record_every: int = 25):
+def fly_draws(spec, indices, record: bool = False, record_every: int = 25, compiled: bool | None = None):
     """Fly draws ``indices`` of a ``CampaignSpec`` as one batch: (columns, trace or None).
 
     ``columns``: ``index``, every dispersed parameter and every metric, one entry per draw, in order.
@@ -106,7 +108,7 @@ def fly_draws(spec, indices, record: bool = False, record_every: int = 25):
     draws = [spec.draw(int(i)) for i in indices]
     metrics, trace = fly_batch(spec.vehicle, spec.gains, [d.vehicle for d in draws], [d.scenario for d in draws],
                                [d.noise_seed for d in draws], spec.criteria, spec.duration_s, spec.structure,
-                               record, record_every)
+                               record, record_every, compiled)
     cols: dict[str, np.ndarray] = {"index": np.array([d.index for d in draws], np.int64)}
     for name in spec.parameter_names:
         cols[name] = np.array([d.params[name] for d in draws])

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.params import Noise, Pulse
@@ -89,3 +90,22 @@ def test_batch_plant_matches_the_scalar_plant_through_rotor_limits_and_cross_ine
         hit_low |= bool((x[13:17] == 0.0).any())
         hit_high |= bool((x[13:17] == plant.omega_max).any())
     assert hit_low and hit_high
+
+
+def test_the_compiled_physics_gives_the_numpy_physics_doubles():
+    """``sitl.batch_kernel`` (numba) against ``BatchPlant`` in numpy: pulses, rotor limits, a frozen lane."""
+    pytest.importorskip("numba")
+    vehicles, scenarios = dispersed(5, seed=8)
+    seeds = [np.random.SeedSequence(4, spawn_key=(i,)) for i in range(5)]
+    fast, ref = BatchWorld(vehicles, scenarios, seeds, compiled=True), BatchWorld(vehicles, scenarios, seeds, compiled=False)
+    rng = np.random.default_rng(2)
+    om = np.array([v.omega_max_rad_s for v in vehicles])
+    moving = np.array([True, True, False, True, True])
+    for k in range(300):  # 1.2 s: through both pulses of every vehicle
+        if k % 60 == 0:
+            cmd = om * rng.choice([-0.5, 0.45, 0.55, 1.7], (4, 5))
+        fast.advance(cmd, moving)
+        ref.advance(cmd, moving)
+        assert np.array_equal(fast.x, ref.x), k
+        assert np.array_equal(fast.sample_rows(), ref.sample_rows()), k
+    assert (fast.x[13:17] == 0.0).any() and (fast.x[13:17] == om).any()

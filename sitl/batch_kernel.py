@@ -1,0 +1,79 @@
+"""One control period of physics for B vehicles, compiled with numba (optional: ``pip install 'fcstack[fast]'``).
+
+The loop over vehicles and RK4 stages runs in machine code; each vehicle's derivative is
+``sitl.plant.rates`` itself, compiled (not a copy), and the RK4 sums, the quaternion renormalization and
+the rotor limits are ``Plant.step_array``'s in its order. numba compiles without fast-math, so every
+operation is the IEEE one Python does, one by one: the same doubles as ``Plant`` and ``BatchPlant``
+(tests/sitl/test_batch_world.py checks it bit for bit).
+
+``AVAILABLE`` says whether numba is installed; without it ``sitl.batch`` steps the plant in numpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sitl.plant import STATE_SIZE, rates
+
+try:
+    import numba
+except ImportError:  # the numpy path stands alone
+    numba = None
+
+AVAILABLE = numba is not None
+
+
+def _advance(x0, cmd, f_ext, m_ext, constants, dt, out):
+    """``World.advance``'s substeps for every vehicle: x0 (21, B) -> out (21, B); cmd (4, B) held;
+    f_ext, m_ext (substeps, 3, B): each substep's disturbances; constants (18, B): ``Plant.constants``."""
+    n_sub, b = f_ext.shape[0], x0.shape[1]
+    x = np.empty(STATE_SIZE)
+    s = np.empty(STATE_SIZE)
+    h = 0.5 * dt
+    sixth = dt / 6.0
+    for lane in range(b):
+        for i in range(STATE_SIZE):
+            x[i] = x0[i, lane]
+        cs = constants[:, lane]
+        con = (cs[0], cs[1], cs[2], cs[3], cs[4], cs[5], cs[6], cs[7], cs[8], cs[9], cs[10], cs[11], cs[12], cs[13],
+               cs[14], cs[15], cs[16], cs[17])
+        om = cs[7]
+        c0, c1, c2, c3 = cmd[0, lane], cmd[1, lane], cmd[2, lane], cmd[3, lane]
+        for j in range(n_sub):
+            fx, fy, fz = f_ext[j, 0, lane], f_ext[j, 1, lane], f_ext[j, 2, lane]
+            mx, my, mz = m_ext[j, 0, lane], m_ext[j, 1, lane], m_ext[j, 2, lane]
+            k1 = rates_nb(x, c0, c1, c2, c3, fx, fy, fz, mx, my, mz, con)
+            for i in range(STATE_SIZE):
+                s[i] = x[i] + h * k1[i]
+            k2 = rates_nb(s, c0, c1, c2, c3, fx, fy, fz, mx, my, mz, con)
+            for i in range(STATE_SIZE):
+                s[i] = x[i] + h * k2[i]
+            k3 = rates_nb(s, c0, c1, c2, c3, fx, fy, fz, mx, my, mz, con)
+            for i in range(STATE_SIZE):
+                s[i] = x[i] + dt * k3[i]
+            k4 = rates_nb(s, c0, c1, c2, c3, fx, fy, fz, mx, my, mz, con)
+            for i in range(STATE_SIZE):
+                x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+            n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+            for i in range(6, 10):
+                x[i] /= n
+            for i in range(13, 17):
+                if x[i] < 0.0:
+                    x[i] = 0.0
+                    if x[i + 4] < 0.0:
+                        x[i + 4] = 0.0
+                elif x[i] > om:
+                    x[i] = om
+                    if x[i + 4] > 0.0:
+                        x[i + 4] = 0.0
+        for i in range(STATE_SIZE):
+            out[i, lane] = x[i]
+
+
+if AVAILABLE:
+    rates_nb = numba.njit(inline="always", cache=True)(rates)
+    advance = numba.njit(cache=True)(_advance)
+else:
+    rates_nb = advance = None
