@@ -21,6 +21,7 @@ from sitl.plant import STATE_SIZE, Plant
 from sitl.sensors import NavSensor
 from sitl.world import World, initial_state
 
+
 def _col(objs, attr: str) -> np.ndarray:
     return np.array([float(getattr(o, attr)) for o in objs])
 
@@ -67,8 +68,7 @@ class BatchPlant:
         a + b == b + a, -(a + b) == -a - b, x - 0 * y == x for finite y when every J_xz is 0, and
         scaling by a power of two)."""
         mul, add, sub = np.multiply, np.add, np.subtract
-        a, b, c, d = x[6], x[7], x[8], x[9]
-        p, q = x[10], x[11]
+        a, d, p = x[6], x[9], x[10]
         vel, quat, omega = x[3:6], x[6:10], x[10:13]
         o = np.maximum(x[13:17], 0.0, out=self._o)
         np.minimum(o, self.omega_max, out=o)

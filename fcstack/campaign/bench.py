@@ -20,6 +20,7 @@ from fcstack.campaign.engine import fly_draws
 from fcstack.campaign.runner import WORKER_ENV, local_cluster, run_batch
 from fcstack.campaign.spec import load_campaign
 from fcstack.sim.run import run_scenario
+from sitl import batch_kernel
 from sitl.batch import NormalStream
 from sitl.world import World
 
@@ -33,10 +34,10 @@ def _since(start) -> tuple[float, float]:
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _engine(spec, b: int) -> tuple[float, float]:
+def _engine(spec, b: int, compiled: bool | None = None) -> tuple[float, float]:
     """(wall, CPU) seconds to fly draws 0 .. b - 1 as one batch, their set-up included."""
     start = _clock()
-    fly_draws(spec, range(b))
+    fly_draws(spec, range(b), compiled=compiled)
     return _since(start)
 
 
@@ -115,10 +116,14 @@ def bench_campaign(quick: bool) -> dict:
     load0 = os.getloadavg()[0]
     per: dict[str, list[tuple[float, float]]] = {str(b): [] for b in sizes}
     scalar: list[tuple[float, float]] = []
+    numpy_b = 2048
+    numpy_only: list[tuple[float, float]] = []  # the physics in numpy too, beside the compiled one
     for _ in range(repeats):
         scalar.append(_scalar(scalar_spec))
         for b in sizes:
             per[str(b)].append(_engine(eng, b))
+        if batch_kernel.AVAILABLE:
+            numpy_only.append(_engine(eng, numpy_b, compiled=False))
     setup_b = 512
     setup = _engine(replace(spec, duration_s=1.0 / spec.scenario.control_hz), setup_b)
     best = {b: int(b) * sim_s / min(w for w, _ in r) for b, r in per.items()}
@@ -130,6 +135,7 @@ def bench_campaign(quick: bool) -> dict:
     ratio_runs = [int(best_b) * sim_s / r[0] / (scalar_spec.duration_s / s[0]) for r, s in zip(per[best_b], scalar)]
     out: dict = {"sim_s_per_vehicle": sim_s, "control_hz": spec.scenario.control_hz,
                  "physics_hz": spec.scenario.physics_hz, "repeats": repeats,
+                 "physics": "numba" if batch_kernel.AVAILABLE else "numpy",
                  "vehicle_s_per_s_per_core": {b: round(v, 1) for b, v in best.items()},
                  "vehicle_s_per_cpu_s": {b: round(v, 1) for b, v in best_cpu.items()},
                  "vehicle_s_per_s_runs": {b: [round(int(b) * sim_s / w, 1) for w, _ in r] for b, r in per.items()},
@@ -139,6 +145,13 @@ def bench_campaign(quick: bool) -> dict:
                  "speedup_vs_scalar_runs": [round(x, 1) for x in ratio_runs],
                  "setup_ms_per_draw": round(1e3 * setup[0] / setup_b, 3),
                  "load_average_1min": [round(load0, 2), round(os.getloadavg()[0], 2)]}
+    if numpy_only:
+        # the same batch with the physics in numpy, measured beside the compiled runs
+        out["numpy_physics"] = {
+            "batch_size": numpy_b,
+            "vehicle_s_per_s_per_core": round(numpy_b * sim_s / min(w for w, _ in numpy_only), 1),
+            "vehicle_s_per_cpu_s": round(numpy_b * sim_s / min(c for _, c in numpy_only), 1),
+            "compiled_speedup_runs": [round(n[1] / c[1], 2) for n, c in zip(numpy_only, per[str(numpy_b)])]}
     sc = replace(spec, duration_s=1.0 if quick else 4.0)
     out["scaling"] = bench_scaling(sc, tasks=4, batch=128 if quick else 256, rounds=2 if quick else 4)
     out["note"] = ("wall-clock figures on a machine that may be shared (see load_average_1min and cores_used): "
