@@ -99,6 +99,9 @@ def bench_scaling(spec, tasks: int, batch: int, rounds: int) -> dict:
             "speedup_total_wall": round(wall1 / wall2, 2),
             # CPU the workers got per wall second: 1 and 2 on an idle machine
             "cores_used_1_worker": round(cpu1 / wall1, 2), "cores_used_2_workers": round(cpu2 / wall2, 2),
+            # CPU seconds a pass costs on one worker over those it costs on two: 1.0 when running side by
+            # side adds no work, so that the wall-clock speed-up is the cores the machine gave the workers
+            "cpu_per_pass_1_vs_2_workers": round(cpu1 / cpu2, 2),
             "threads_per_worker": sorted({w["nthreads"] for w in info.values()}),
             "worker_threads": list(threads.values())[0], "cpus": os.cpu_count(),
             "load_average_1min": round(os.getloadavg()[0], 2)}
