@@ -1,8 +1,8 @@
 """One control period of physics for B vehicles, compiled with numba (optional: ``pip install 'fcstack[fast]'``).
 
 The loop over vehicles and RK4 stages runs in machine code; each vehicle's derivative is
-``sitl.plant.rates`` itself, compiled (not a copy), and the RK4 sums, the quaternion renormalization and
-the rotor limits are ``Plant.step_array``'s in its order. numba compiles without fast-math, so every
+``sitl.plant.rates`` itself, compiled (not a copy), the RK4 sums are ``Plant.step_array``'s in its order,
+and the quaternion renormalization and rotor limits are ``sitl.plant.finish_step``, compiled too. numba compiles without fast-math, so every
 operation is the IEEE one Python does, one by one: the same doubles as ``Plant`` and ``BatchPlant``
 (tests/sitl/test_batch_world.py checks it bit for bit).
 
@@ -11,11 +11,9 @@ operation is the IEEE one Python does, one by one: the same doubles as ``Plant``
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from sitl.plant import STATE_SIZE, rates
+from sitl.plant import STATE_SIZE, finish_step, rates
 
 try:
     import numba
@@ -56,24 +54,14 @@ def _advance(x0, cmd, f_ext, m_ext, constants, dt, out):
             k4 = rates_nb(s, c0, c1, c2, c3, fx, fy, fz, mx, my, mz, con)
             for i in range(STATE_SIZE):
                 x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-            n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
-            for i in range(6, 10):
-                x[i] /= n
-            for i in range(13, 17):
-                if x[i] < 0.0:
-                    x[i] = 0.0
-                    if x[i + 4] < 0.0:
-                        x[i + 4] = 0.0
-                elif x[i] > om:
-                    x[i] = om
-                    if x[i + 4] > 0.0:
-                        x[i + 4] = 0.0
+            finish_step_nb(x, om)
         for i in range(STATE_SIZE):
             out[i, lane] = x[i]
 
 
 if AVAILABLE:
     rates_nb = numba.njit(inline="always", cache=True)(rates)
+    finish_step_nb = numba.njit(inline="always", cache=True)(finish_step)
     advance = numba.njit(cache=True)(_advance)
 else:
-    rates_nb = advance = None
+    rates_nb = finish_step_nb = advance = None

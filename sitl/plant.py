@@ -63,6 +63,25 @@ def rates(x, c0, c1, c2, c3, fx_ext, fy_ext, fz_ext, mx_ext, my_ext, mz_ext, con
     )
 
 
+def finish_step(y, omega_max: float) -> None:
+    """After an RK4 step, in place: the quaternion renormalized, each rotor held in [0, omega_max] with its
+    rate stopped where it pushes past the limit. Shared with ``sitl.batch_kernel`` like ``rates``."""
+    n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+    y[6] /= n
+    y[7] /= n
+    y[8] /= n
+    y[9] /= n
+    for i in range(13, 17):
+        if y[i] < 0.0:
+            y[i] = 0.0
+            if y[i + 4] < 0.0:
+                y[i + 4] = 0.0
+        elif y[i] > omega_max:
+            y[i] = omega_max
+            if y[i + 4] > 0.0:
+                y[i + 4] = 0.0
+
+
 class Plant:
     def __init__(self, vehicle: Vehicle):
         v = vehicle
@@ -98,19 +117,5 @@ class Plant:
         k4 = f([x[i] + dt * k3[i] for i in range(21)], cmd, f_ext, m_ext)
         s = dt / 6.0
         y = [x[i] + s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(21)]
-        n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-        y[6] /= n
-        y[7] /= n
-        y[8] /= n
-        y[9] /= n
-        om = self.omega_max
-        for i in range(13, 17):
-            if y[i] < 0.0:
-                y[i] = 0.0
-                if y[i + 4] < 0.0:
-                    y[i + 4] = 0.0
-            elif y[i] > om:
-                y[i] = om
-                if y[i + 4] > 0.0:
-                    y[i + 4] = 0.0
+        finish_step(y, self.omega_max)
         return y
