@@ -29,12 +29,16 @@ def f32(x: np.ndarray) -> np.ndarray:
     return x.astype(np.float32).astype(np.float64)
 
 
-def wire(pos, vel, q, w):
-    """``fcstack.sim.run.wire_sample`` per lane: ((pos, vel, q, w), lanes whose quaternion is refused)."""
-    q0, q1, q2, q3 = f32(q)
-    norm = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+def wire(nav: np.ndarray):
+    """``fcstack.sim.run.wire_sample`` per lane on the 13 navigation rows (pos, vel, q, omega):
+    ((pos, vel, q, w), lanes whose quaternion is refused)."""
+    x = f32(nav)
+    q = x[6:10]
+    sq = q * q
+    norm = np.sqrt(sq[0] + sq[1] + sq[2] + sq[3])
     bad = ~(abs(norm - 1.0) <= QUAT_NORM_TOL)
-    return (f32(pos), f32(vel), np.array([q0 / norm, q1 / norm, q2 / norm, q3 / norm]), f32(w)), bad
+    q /= norm
+    return (x[0:3], x[3:6], q, x[10:13]), bad
 
 
 @dataclass
@@ -50,11 +54,13 @@ class BatchTrace:
 
 def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle], scenarios: list[Scenario],
               noise_seeds: list, criteria: Criteria, duration_s: float | None = None, structure: str | None = None,
-              record: bool = False, record_every: int = 1) -> tuple[dict[str, np.ndarray], BatchTrace | None]:
+              record: bool = False, record_every: int = 1, compiled: bool | None = None,
+              ) -> tuple[dict[str, np.ndarray], BatchTrace | None]:
     """Fly B draws (one per plant vehicle and scenario); every scenario has the base's trajectory and rates.
 
     Returns the per-draw metrics (arrays of shape (B,)) and, with ``record``, the trace (every
-    ``record_every``-th step).
+    ``record_every``-th step). ``compiled``: the physics in numba (``sitl.batch_kernel``; default: when
+    installed) or numpy; the same numbers either way.
     """
     s0 = scenarios[0]
     if s0.mode != "position":
@@ -62,7 +68,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
     b = len(plant_vehicles)
     structure = structure or s0.structure or gains.structure
     ctrl = BatchTlc([ctrl_vehicle] * b, gains, s0.control_hz, structure)
-    world = BatchWorld(plant_vehicles, scenarios, noise_seeds)
+    world = BatchWorld(plant_vehicles, scenarios, noise_seeds, compiled)
     reference = make_reference(s0.trajectory)
     duration_s = duration_s or s0.duration_s
     n = round(duration_s * s0.control_hz)
@@ -73,7 +79,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
         for k in range(n + 1):
             t = world.t_s
             ref = reference(t)
-            nav, bad_nav = wire(*world.sample())
+            nav, bad_nav = wire(world.sample_rows())
             raw = ctrl.step(nav, ref, t)
             cmd = f32(raw)
             x = world.x
@@ -94,7 +100,7 @@ def fly_batch(ctrl_vehicle: Vehicle, gains: Gains, plant_vehicles: list[Vehicle]
     return metrics.result(), trace
 
 
-def fly_draws(spec, indices, record: bool = False, record_every: int = 25):
+def fly_draws(spec, indices, record: bool = False, record_every: int = 25, compiled: bool | None = None):
     """Fly draws ``indices`` of a ``CampaignSpec`` as one batch: (columns, trace or None).
 
     ``columns``: ``index``, every dispersed parameter and every metric, one entry per draw, in order.
@@ -102,7 +108,7 @@ def fly_draws(spec, indices, record: bool = False, record_every: int = 25):
     draws = [spec.draw(int(i)) for i in indices]
     metrics, trace = fly_batch(spec.vehicle, spec.gains, [d.vehicle for d in draws], [d.scenario for d in draws],
                                [d.noise_seed for d in draws], spec.criteria, spec.duration_s, spec.structure,
-                               record, record_every)
+                               record, record_every, compiled)
     cols: dict[str, np.ndarray] = {"index": np.array([d.index for d in draws], np.int64)}
     for name in spec.parameter_names:
         cols[name] = np.array([d.params[name] for d in draws])

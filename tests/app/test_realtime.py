@@ -26,9 +26,8 @@ def test_a_core_this_process_may_not_use_is_refused():
 def test_scoped_realtime_scheduling_restores_the_policy_it_found():
     before = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
     if not realtime_allowed():
-        with pytest.raises(PermissionError):
-            with realtime_scheduling(1):
-                pass
+        with pytest.raises(PermissionError), realtime_scheduling(1):
+            pass
     else:
         with realtime_scheduling(3):
             assert os.sched_getscheduler(0) == os.SCHED_FIFO
