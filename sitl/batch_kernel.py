@@ -65,3 +65,36 @@ if AVAILABLE:
     advance = numba.njit(cache=True)(_advance)
 else:
     rates_nb = finish_step_nb = advance = None
+
+
+class PeriodKernel:
+    """One vehicle's control period through the compiled ``advance`` (B = 1), for the SITL's world in the air:
+    the same doubles as ``Plant.step_array`` substep by substep, in a few microseconds instead of a hundred.
+    Buffers are made once; each call copies the 21 states in and out."""
+
+    def __init__(self, constants: tuple[float, ...], substeps: int, dt_s: float):
+        self._x0 = np.empty((STATE_SIZE, 1))
+        self._out = np.empty((STATE_SIZE, 1))
+        self._cmd = np.empty((4, 1))
+        self._f = np.zeros((substeps, 3, 1))
+        self._m = np.zeros((substeps, 3, 1))
+        self._const = np.array(constants, dtype=np.float64).reshape(-1, 1)
+        self._dt = dt_s
+        # Load (or compile) the machine code now: the first call costs 0.1-3 s, which a real-time board
+        # must not spend at its first period after the arm.
+        self._x0[:, 0] = 0.0
+        self._x0[6, 0] = 1.0
+        self._cmd[:, 0] = 0.0
+        advance(self._x0, self._cmd, self._f, self._m, self._const, self._dt, self._out)
+
+    def advance(self, x, cmd, external=None) -> list[float]:
+        """``x`` after one period of ``cmd``; ``external``: each substep's (force, moment), None for none."""
+        self._x0[:, 0] = x
+        self._cmd[:, 0] = cmd
+        if external is not None:
+            f, m = self._f, self._m
+            for k, (fk, mk) in enumerate(external):
+                f[k, :, 0] = fk
+                m[k, :, 0] = mk
+        advance(self._x0, self._cmd, self._f, self._m, self._const, self._dt, self._out)
+        return self._out[:, 0].tolist()

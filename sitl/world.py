@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from fcstack.core.params import Scenario, Vehicle
 from fcstack.core.quat import quat_from_euler
 from fcstack.core.types import NavSample, PlantState
+from sitl import batch_kernel
 from sitl.ground import ContactEvent, GroundContact
 from sitl.plant import Plant
 from sitl.sensors import NavSensor
@@ -51,6 +52,9 @@ class World:
         self.period_ms = 1000 // scenario.control_hz
         self.substeps = scenario.substeps
         self.dt_phys = 1.0 / scenario.physics_hz
+        # In the air and with numba installed (fcstack[fast]), the period's RK4 substeps run compiled.
+        self._kernel = (batch_kernel.PeriodKernel(self.plant.constants, self.substeps, self.dt_phys)
+                        if batch_kernel.AVAILABLE and self.contact is None else None)
         self.boot_ms = boot_ms
         self.tick = 0
         self.pulses = [(p.kind == "force_earth", p.value, p.start_s, p.start_s + p.duration_s)
@@ -90,6 +94,13 @@ class World:
 
     def advance(self, omega_cmd_rad_s) -> None:
         x, contact, dt = self._x, self.contact, self.dt_phys
+        if self._kernel is not None:  # in the air, compiled: the same doubles as the loop below
+            t0 = self.t_s
+            external = [self._external(t0 + k * dt) for k in range(self.substeps)] if self.pulses else None
+            self._x = self._kernel.advance(x, omega_cmd_rad_s, external)
+            self.tick += 1
+            self.sensor.record(self.state)
+            return
         step = self.plant.step_array if contact is None else contact.step_array
         t0 = self.t_s
         for k in range(self.substeps):

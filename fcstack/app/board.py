@@ -32,7 +32,7 @@ from fcstack.app.common import (
     signing_from_file,
     truth_grader,
 )
-from fcstack.app.realtime import apply_realtime
+from fcstack.app.realtime import apply_realtime, describe_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
 from fcstack.core.taps import NO_TAP, FanOut
@@ -55,7 +55,7 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
     check_options(args)
     realtime = apply_realtime(args.realtime_priority, args.cpu)
     if realtime:
-        progress(f"real-time scheduling: {realtime}")
+        progress(f"real-time scheduling: {describe_realtime(realtime)}")
     if args.qemu:
         return run_board_qemu(args, progress)
     vehicle, scenario = load_vehicle(args.vehicle), load_scenario(args.scenario)

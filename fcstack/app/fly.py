@@ -22,7 +22,7 @@ from fcstack.app.common import (
     signing_from_file,
     status_line,
 )
-from fcstack.app.realtime import apply_realtime
+from fcstack.app.realtime import apply_realtime, describe_realtime
 from fcstack.config import load_gains, load_trajectory, load_vehicle
 from fcstack.control.tlc import TlcController
 from fcstack.core.controller import Controller
@@ -109,15 +109,16 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
         raise InputError(str(e)) from None
     controller = TlcController(vehicle, gains, opts.rate_hz, "position", structure=opts.structure)
     gcs = open_gcs_links(gcs_endpoints, opts.gcs_signing_key)
-    realtime = apply_realtime(opts.realtime_priority, opts.cpu)
-    if realtime:
-        progress(f"real-time scheduling: {realtime}")
     try:
         link = open_transport(opts.connect)
+        # After the link opened, so that a wrong port is the one line it says.
+        realtime = apply_realtime(opts.realtime_priority, opts.cpu)
     except InputError:
         for _, t, _ in gcs:
             t.close()
         raise
+    if realtime:
+        progress(f"real-time scheduling: {describe_realtime(realtime)}")
     if budget is not None:
         progress(f"serial link budget: {budget.summary()}")
     for name, _, _ in gcs:

@@ -47,6 +47,16 @@ def apply_realtime(priority: int | None, cpu: int | None) -> dict:
     return applied
 
 
+def describe_realtime(applied: dict) -> str:
+    """``apply_realtime``'s result for people: "SCHED_FIFO priority 20, memory locked, core 1"."""
+    parts = []
+    if "priority" in applied:
+        parts += [f"{applied['policy']} priority {applied['priority']}", "memory locked"]
+    if "cpu" in applied:
+        parts.append(f"core {applied['cpu']}")
+    return ", ".join(parts)
+
+
 def realtime_allowed() -> bool:
     """Whether this process may take SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)."""
     before = os.sched_getscheduler(0), os.sched_getparam(0)

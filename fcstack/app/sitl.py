@@ -22,7 +22,7 @@ from fcstack.app.common import (
     truth_grader,
 )
 from fcstack.app.fly import DEFAULT_PORT, LOCKSTEP_SPIN_S
-from fcstack.app.realtime import apply_realtime
+from fcstack.app.realtime import apply_realtime, describe_realtime
 from fcstack.config import load_scenario, load_vehicle
 from fcstack.core.errors import InputError
 from fcstack.core.wire import BOARD, COMPANION
@@ -73,7 +73,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
     signing = signing_from_file(opts.signing_key)
     realtime = apply_realtime(opts.realtime_priority, opts.cpu)
     if realtime:
-        progress(f"real-time scheduling: {realtime}")
+        progress(f"real-time scheduling: {describe_realtime(realtime)}")
     link = open_transport(opts.listen)
     try:
         writer = open_flight_log(opts.log, opts.no_log, "sitl",

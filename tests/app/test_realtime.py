@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from fcstack.app.realtime import apply_realtime, realtime_allowed, realtime_scheduling
+from fcstack.app.realtime import apply_realtime, describe_realtime, realtime_allowed, realtime_scheduling
 from fcstack.core.errors import InputError
 
 
@@ -33,3 +33,9 @@ def test_scoped_realtime_scheduling_restores_the_policy_it_found():
             assert os.sched_getscheduler(0) == os.SCHED_FIFO
             assert os.sched_getparam(0).sched_priority == 3
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+
+
+def test_what_was_applied_reads_as_words():
+    assert describe_realtime({"priority": 20, "policy": "SCHED_FIFO", "memory_locked": True, "cpu": 1}) == (
+        "SCHED_FIFO priority 20, memory locked, core 1")
+    assert describe_realtime({"cpu": 0}) == "core 0"

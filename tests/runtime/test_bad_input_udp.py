@@ -194,7 +194,7 @@ def test_real_time_flight_survives_10000_foreign_datagrams_in_one_second_on_the_
     spray = spray_datagrams(n)
     with Procs() as ps:
         sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "30")
-        fly = ps.fly(port, "--duration", "2.5")
+        fly = ps.fly(port, "--duration", "2.5", "--no-gcs")  # its one UDP port is the board link's
         fly.wait_line("arming", STARTUP_S)
         ports = udp_ports_of(fly.pid)
         assert len(ports) == 1
