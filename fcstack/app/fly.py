@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import json
 import math
 import time
@@ -255,6 +256,10 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         _drain(link, comp)
         _drain(link, comp)
     finally:
+        # The loop froze everything alive at start-up out of the collector's reach; give it back, so that
+        # the setpoint generator's extension objects are freed before the interpreter's teardown checks for
+        # leaks (and says so on stderr). It costs the exit a full collection, which the board side spares.
+        gc.unfreeze()
         link.close()
         if stations is not None:
             _flush_ground_stations(stations)

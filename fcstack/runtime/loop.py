@@ -178,9 +178,6 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
                     stats.answered(t_in, clock() - t_in)
             after_send()
     finally:
-        # Frozen objects are never collected, not even at exit: give them back, so that what the flight
-        # made (extension objects among them) is freed before the interpreter tears its modules down.
-        gc.unfreeze()
         try:
             after_send()  # the last step's record
         finally:
