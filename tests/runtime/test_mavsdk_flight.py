@@ -77,8 +77,11 @@ def test_mavsdk_flies_the_ground_scenario_and_the_log_replays_exactly(tmp_path):
             assert names == {spec.name for spec in P.PARAMS}
             gain_before = param.get_param_float(GAIN)
 
-            # Lockstep runs faster than the wall clock MAVSDK waits by: no disarm on the ground meanwhile.
+            # Lockstep runs faster than the wall clock MAVSDK waits and streams by: no disarm on the ground
+            # meanwhile, and MAVSDK's wall-clock setpoint stream (slower still on a busy machine) is given
+            # the longest offboard timeout (the 0.5 s fallback itself is tested in tests/vehicle).
             param.set_param_float("DISARM_GND_S", 0.0)
+            param.set_param_float("OFB_TIMEOUT", 10.0)
             action.set_takeoff_altitude(5.0)
             action.arm()
             assert wait_for("armed", tel.armed)
