@@ -12,18 +12,17 @@ import sys
 
 from fcstack.cli.commands import HANDLERS
 from fcstack.cli.parser import build_parser
+from fcstack.core import interrupts
 from fcstack.core.errors import InputError
 
 GIL_SWITCH_INTERVAL_S = 0.0002
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
-    # SIGTERM behaves like Ctrl-C from the first moment, so every stop disarms and closes its log.
-    signal.signal(signal.SIGTERM, _terminate)
+    # SIGTERM behaves like Ctrl-C from the first moment, so every stop disarms and closes its log; both
+    # wait for the end of a step or a log write in progress (``fcstack.core.interrupts``).
+    signal.signal(signal.SIGTERM, interrupts.handler)
+    signal.signal(signal.SIGINT, interrupts.handler)
     # The log writer is a thread: with CPython's default 5 ms switch interval it could hold the GIL for
     # a whole period while the control loop waits for it. A short interval bounds that wait.
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)

@@ -27,6 +27,7 @@ from typing import Self
 import foxglove
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
+from fcstack.core.interrupts import hold, release
 from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
@@ -240,7 +241,15 @@ class FlightLogWriter:
     # -- closing ---------------------------------------------------------------------------------
 
     def close(self) -> LogStats:
-        """Write what is queued, a final error event if anything was dropped, and the footer. Idempotent."""
+        """Write what is queued, a final error event if anything was dropped, and the footer. Idempotent.
+        A stop signal meanwhile waits until the log is whole."""
+        hold()
+        try:
+            return self._close()
+        finally:
+            release()
+
+    def _close(self) -> LogStats:
         with self._close_lock:
             if self._stats is not None:
                 return self._stats
@@ -287,24 +296,31 @@ class FlightLogWriter:
         quarter second of a real-time flight, 1-2 ms in lockstep), so it stalls the loop wherever it
         runs; here it runs right after a step, not when a sample arrives.
         """
-        if self._limit == 0 or not self._lock.acquire(blocking=False):
+        if self._limit == 0:
             return False
+        # A stop signal waits for this piece: cut halfway, it wrote a message twice or kept the lock.
+        hold()
         try:
-            self._idle_at = time.monotonic()
-            if self._idle_at >= self._next_flush:
-                self._flush(self._idle_at)
-                return True
-            q = self._queue
-            if not q:
+            if not self._lock.acquire(blocking=False):
                 return False
-            self._add(*q[0])
-            q.popleft()
-            return True
-        except Exception as exc:  # noqa: BLE001 (the flight goes on; the failure is reported by close())
-            self._fail(exc)
-            return False
+            try:
+                self._idle_at = time.monotonic()
+                if self._idle_at >= self._next_flush:
+                    self._flush(self._idle_at)
+                    return True
+                q = self._queue
+                if not q:
+                    return False
+                self._add(*q[0])
+                q.popleft()
+                return True
+            except Exception as exc:  # noqa: BLE001 (the flight goes on; the failure is reported by close())
+                self._fail(exc)
+                return False
+            finally:
+                self._lock.release()
         finally:
-            self._lock.release()
+            release()
 
     def _flush(self, now: float) -> None:
         self._put_batches()

@@ -19,6 +19,7 @@ import select
 import time
 from collections.abc import Callable
 
+from fcstack.core.interrupts import hold, release
 from fcstack.transport import Transport
 
 Wake = Callable[[], tuple[list[int], float]]
@@ -82,8 +83,12 @@ class IdleWork:
 
     def _one_piece(self) -> bool:
         did = False
-        for work in self._work:
-            did = work() or did
+        hold()  # a stop signal waits for the piece to finish (``fcstack.core.interrupts``)
+        try:
+            for work in self._work:
+                did = work() or did
+        finally:
+            release()
         return did
 
     def fileno(self) -> int:

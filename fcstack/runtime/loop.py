@@ -11,6 +11,7 @@ import gc
 import time
 from typing import Protocol
 
+from fcstack.core.interrupts import hold, release
 from fcstack.core.stats import Window, percentile
 
 
@@ -140,14 +141,20 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
         return machine.peer_ok
 
     bound = False
+    # Each turn's work (the poll, a received datagram's step and its answer) is held against stop signals
+    # (``fcstack.core.interrupts``): a Ctrl-C lands while the loop waits, or right after the turn's work.
     try:
         while not machine.done:
-            now = clock()
-            deadline = machine.poll(now)
-            if machine.peer_ok is not bound:
-                bound = follow_peer()
-            if out:
-                flush(now)
+            hold()
+            try:
+                now = clock()
+                deadline = machine.poll(now)
+                if machine.peer_ok is not bound:
+                    bound = follow_peer()
+                if out:
+                    flush(now)
+            finally:
+                release()
             if machine.done:
                 break
             data = b""
@@ -165,24 +172,32 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
                 data = transport.recv(max(0.0, deadline - clock()))
             if not data:
                 continue
-            t_in = clock()
-            if raw_tap is not None:
-                raw_tap("rx", t_in, data)
-            machine.receive(data, t_in)
-            if machine.peer_ok is not bound:
-                # Bound to the sender of the datagram that completed the handshake, before any answer.
-                bound = follow_peer()
-            if out:
-                flush(t_in)
-                if machine.answered:
-                    stats.answered(t_in, clock() - t_in)
-            after_send()
+            hold()
+            try:
+                t_in = clock()
+                if raw_tap is not None:
+                    raw_tap("rx", t_in, data)
+                machine.receive(data, t_in)
+                if machine.peer_ok is not bound:
+                    # Bound to the sender of the datagram that completed the handshake, before any answer.
+                    bound = follow_peer()
+                if out:
+                    flush(t_in)
+                    if machine.answered:
+                        stats.answered(t_in, clock() - t_in)
+                after_send()
+            finally:
+                release()
     finally:
+        hold()
         try:
             after_send()  # the last step's record
         finally:
-            if out:
-                try:
-                    flush(clock())
-                except Exception:  # noqa: BLE001 - the link may be gone; nothing more can be sent
-                    out.clear()
+            try:
+                if out:
+                    try:
+                        flush(clock())
+                    except Exception:  # noqa: BLE001 - the link may be gone; nothing more can be sent
+                        out.clear()
+            finally:
+                release()

@@ -170,7 +170,16 @@ def fly_lockstep(duration_s: float, key: bytes | None, attack: bool):
         unsigned_b, unsigned_c = MavlinkCodec(*BOARD), MavlinkCodec(*COMPANION)
         with open_link(f"udpout:127.0.0.1:{port}") as to_board, open_link(f"udpout:127.0.0.1:{comp_port}") as to_comp:
             k = 0
+            last_period = None
             while not stop.is_set():
+                if companion_up.is_set():
+                    # One round per board period: the attack keeps pace with the flight however fast the
+                    # lockstep runs, instead of a fixed number per wall second.
+                    period = board.pending_ms
+                    if period == last_period:
+                        time.sleep(0.0001)
+                        continue
+                    last_period = period
                 k += 1
                 stamp = 4 * k
                 to_board.send(bytes(13) + bytes.fromhex("fd0901000002010000000000000002000004031fea"))
@@ -188,7 +197,6 @@ def fly_lockstep(duration_s: float, key: bytes | None, attack: bool):
                     to_board.send(codec.command_long_arm(False, *BOARD))
                     to_board.send(codec.actuator_output_status(stamp, (900.0, 0.0, 900.0, 0.0)))
                 forged[0] += 1
-                time.sleep(0.002)
 
     th_attack = threading.Thread(target=attacker, daemon=True)
     if attack:

@@ -94,11 +94,12 @@ def test_mavsdk_flies_the_ground_scenario_and_the_log_replays_exactly(tmp_path):
             mission = MissionRaw(system)
             mission.upload_mission([waypoint(k, n, e, 5.0) for k, (n, e) in enumerate(SQUARE_NE_M)])
             mission.start_mission()
-            wait_for("mission mode", lambda: tel.flight_mode() == FlightMode.MISSION)
-            # The plan flown, the autopilot holds at its end (MISSION_ITEM_REACHED of each item on the way).
-            wait_for("mission done", lambda: tel.flight_mode() == FlightMode.HOLD, timeout_s=120.0)
-            progress = mission.mission_progress()
-            assert progress.total == 4 and progress.current >= 3, progress
+            # The plan flown (MISSION_CURRENT on the way), the autopilot holds at its end. In lockstep the whole
+            # mission may take less wall time than MAVSDK's view of the mode needs to change twice, so the
+            # MISSION mode itself is checked in the vehicle's events at the end.
+            wait_for("the mission flown", lambda: (p := mission.mission_progress()).total == 4 and p.current >= 3,
+                     timeout_s=120.0)
+            wait_for("hold at the mission's end", lambda: tel.flight_mode() == FlightMode.HOLD, timeout_s=120.0)
             ned = tel.position_velocity_ned().position
             assert math.hypot(ned.north_m, ned.east_m) < 1.0 and abs(ned.down_m + 5.0) < 0.5
 
@@ -112,7 +113,6 @@ def test_mavsdk_flies_the_ground_scenario_and_the_log_replays_exactly(tmp_path):
                      and math.dist((p.north_m, p.east_m, p.down_m), (2.0, -2.0, -4.0)) < 0.3)
 
             action.land()
-            wait_for("landing", lambda: tel.flight_mode() == FlightMode.LAND)
             wait_for("disarmed by touchdown", lambda: not tel.armed(), timeout_s=180.0)
             wait_for("on the ground", lambda: tel.landed_state() == LandedState.ON_GROUND)  # EXTENDED_SYS_STATE, 1 Hz
         except Exception as e:
@@ -124,6 +124,9 @@ def test_mavsdk_flies_the_ground_scenario_and_the_log_replays_exactly(tmp_path):
         fly.signal(signal.SIGTERM)
         rc, summary = fly.finish(60)
     events = [e["text"] for e in summary["events"]]
+    for change in ("mode hold -> mission", "mode mission -> hold", "mode hold -> offboard", "mode offboard -> land"):
+        assert change in events, (change, events)
+    assert sum("mission item" in t and "reached" in t for t in events) == 4, events
     assert any("touchdown" in t for t in events), events
     assert any(GAIN in t for t in events), events
     assert summary["vehicle"]["flights"] == 1 and summary["vehicle"]["mode"] == "disarmed"
