@@ -217,6 +217,9 @@ class BoardCore:
     def peer_ok(self) -> bool:
         return self.companion_seen
 
+    def after_send(self) -> None:
+        """Nothing waits for the answer to go out on the board side (``fcstack.runtime.loop.Machine``)."""
+
     def receive(self, data: bytes, now_s: float) -> None:
         for msg in self.codec.feed(data):
             self.last_heard_s = now_s  # every delivered frame passed the codec's source (and signature) checks

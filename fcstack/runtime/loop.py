@@ -34,6 +34,9 @@ class Machine(Protocol):
     def poll(self, now_s: float) -> float:
         """Do what is due at ``now_s``; return the time of the next thing due."""
 
+    def after_send(self) -> None:
+        """What the machine does once the answer to a ``receive`` is sent (the companion records its step)."""
+
 
 class Transport(Protocol):
     def send(self, data: bytes) -> None: ...
@@ -102,10 +105,6 @@ class Spin:
             self.cur_s = self.cur_s / 2.0 if self.cur_s > self.max_s / 16.0 else 0.0
 
 
-def _nothing() -> None:
-    pass
-
-
 def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=None, stats: LoopStats | None = None,
         spin_s: float = 0.0, wake_early_s: float = 0.0) -> None:
     """Run until ``machine.done``. ``LinkClosed`` from the transport propagates to the caller.
@@ -126,8 +125,7 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
     gc.freeze()
     out = machine.outbox
     send = transport.send
-    # What the machine does once its answer is out (the companion records the step for its log then).
-    after_send = getattr(machine, "after_send", None) or _nothing
+    after_send = machine.after_send
 
     def flush(now: float) -> None:
         for data in out:
