@@ -46,10 +46,14 @@ from fcstack.vehicle.modes import Mode
 
 ARM_RETRY_S = 0.1  # well inside the board's 200 ms command watchdog, should an ACK be lost
 ARM_TIMEOUT_S = 5.0
-# After the disarm, wait this long for the board to confirm (sending it twice, should one be lost), then
-# end: a board that is gone cannot answer, and its own watchdog stops the motors anyway.
+# After the disarm, wait this long for the board to confirm, sending it again every DISARM_RESEND_S (on a
+# noisy line one copy in twenty can be lost), then end: a board that is gone cannot answer, and its own
+# watchdog stops the motors anyway. While the board is still heard (a sample within BOARD_HEARD_S: in
+# lockstep it sends its pending sample again every 0.1 s) the wait goes on, up to DISARM_WAIT_HEARD_S.
 DISARM_WAIT_S = NAV_WATCHDOG_S
-DISARM_RESEND_S = DISARM_WAIT_S / 2
+DISARM_RESEND_S = NAV_WATCHDOG_S / 2
+BOARD_HEARD_S = 1.5 * NAV_WATCHDOG_S
+DISARM_WAIT_HEARD_S = 1.0
 EVENTS_KEPT = 200  # every record is bounded: the newest kept, the rest counted
 STATUSTEXT_KEPT = 20
 # The board's clock against ours: the least-delayed sample gives the offset; the estimate may rise this fast
@@ -161,6 +165,7 @@ class Companion:
         self.pre_arm_last: NavSample | None = None
         self.disarm_deadline = 0.0
         self.disarm_resend_s = 0.0
+        self.disarm_limit_s = 0.0
         self._clock_offset_ms: float | None = None  # least (arrival - stamp) seen, rising slowly
         self._offset_at_s = now_s
         self.autopilot = autopilot
@@ -205,6 +210,7 @@ class Companion:
             self.outbox.append(self.codec.command_long_arm(False, *BOARD))
             self.disarm_deadline = now_s + DISARM_WAIT_S
             self.disarm_resend_s = now_s + DISARM_RESEND_S
+            self.disarm_limit_s = now_s + DISARM_WAIT_HEARD_S
         self._go(FlightEvent.STOP)
 
     def fail(self, now_s: float, reason: str) -> None:
@@ -467,13 +473,16 @@ class Companion:
                 return now_s
             return min(self.next_hb_s, self.last_nav_s + limit)
         if self.state is FlightState.DISARMING:
+            if now_s >= self.disarm_deadline and now_s - self.last_sample_s < BOARD_HEARD_S \
+                    and now_s < self.disarm_limit_s:
+                self.disarm_deadline = min(self.disarm_limit_s, now_s + DISARM_RESEND_S)
             if now_s >= self.disarm_deadline:
                 self._event(now_s, "disarm", "no confirmation from the board: ending (its watchdog stops the motors)")
                 self._go(FlightEvent.DISARMED)
                 return now_s
             if now_s >= self.disarm_resend_s:
                 self.outbox.append(self.codec.command_long_arm(False, *BOARD))
-                self.disarm_resend_s = math.inf
+                self.disarm_resend_s = now_s + DISARM_RESEND_S
             return min(self.next_hb_s, self.disarm_deadline, self.disarm_resend_s)
         if self.state is FlightState.ARMING:
             return min(self.next_hb_s, self.next_arm_s)

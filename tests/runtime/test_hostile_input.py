@@ -142,6 +142,29 @@ def test_fly_ends_one_watchdog_period_after_its_disarm_when_the_board_is_gone():
     assert disarm_at is not None and done_at - disarm_at <= 0.1 + PERIOD_S
 
 
+
+@pytest.mark.parametrize("lockstep, n_lost", [(False, 2), (True, 6)], ids=["real-time", "lockstep"])
+def test_lost_disarm_copies_are_sent_again_while_the_board_is_heard(lockstep, n_lost):
+    """A noisy line loses the end-of-flight disarm and its first copies: the companion keeps sending it while
+    the board is still heard, and the board ends disarmed by the companion, not by its own watchdog (in real
+    time its 200 ms command watchdog comes first after four lost copies; in lockstep it waits 2 s)."""
+    lost = []
+
+    def hook(d, rig):
+        if rig.disarm_sent_s is not None and len(lost) < n_lost and any(
+                m.id == mavlink.MAVLINK_MSG_ID_COMMAND_LONG for m in rig.messages(d)):
+            lost.append(rig.t)
+            return []
+        return [d]
+
+    rig = Rig(lockstep=lockstep, duration_s=1.0, to_board=hook).run(until_s=5.0)
+    s, b = rig.comp.summary(), rig.board.summary()
+    assert len(lost) == n_lost and lost[-1] - lost[0] >= (n_lost - 1) * 0.05 - 1e-9  # every half watchdog period
+    assert s["ok"] and "complete" in s["reason"], s["reason"]
+    assert [e for e in s["events"] if e["text"] == "disarmed"], s["events"]
+    assert b["reason"].startswith("disarmed by the companion"), b["reason"]
+
+
 # --- a third socket on the loopback -----------------------------------------------------------------------
 
 

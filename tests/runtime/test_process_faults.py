@@ -20,10 +20,12 @@ SLACK_S = 0.003  # scheduling slack on a loaded 2-core machine, on top of the co
 
 
 def flying_pair(ps: Procs, tmp_path, lockstep: bool):
-    """A hover that would last a minute, once the companion is flying."""
+    """A hover that would last a minute of wall time (in lockstep ten simulated minutes: a simulated minute
+    may pass within a second), once the companion is flying."""
     mode = ["--lockstep"] if lockstep else []
-    sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "60", *mode)
-    fly = ps.fly(port, "--duration", "60")
+    duration = "600" if lockstep else "60"
+    sitl, port = ps.sitl(tmp_path, "--scenario", "hover", "--duration", duration, *mode)
+    fly = ps.fly(port, "--duration", duration)
     fly.wait_line("arming", STARTUP_S)
     time.sleep(0.5)
     return sitl, fly
