@@ -356,10 +356,12 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
     }
     mid = len(rt_plain) // 2
     res["real_time"] = {"sim_s": rt_plain[mid]["sim_time_s"], "latency_us": rt_plain[mid]["latency_us"],
-                        "period_jitter_us": rt_plain[mid].get("period_jitter_us"), "ok": all(f["ok"] for f in rt_plain)}
+                        "period_jitter_us": rt_plain[mid].get("period_jitter_us"), "ok": all(f["ok"] for f in rt_plain),
+                        "failures": [f["reason"] for f in rt_plain if not f["ok"]]}
     res["real_time_logged"] = {"sim_s": rt_logged[mid]["sim_time_s"], "latency_us": rt_logged[mid]["latency_us"],
                                "period_jitter_us": rt_logged[mid].get("period_jitter_us"),
-                               "ok": all(f["ok"] for f in rt_logged)}
+                               "ok": all(f["ok"] for f in rt_logged),
+                               "failures": [f["reason"] for f in rt_logged if not f["ok"]]}
     return res
 
 

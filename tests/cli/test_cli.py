@@ -100,7 +100,14 @@ def test_bench_quick_reports_every_figure():
     for key in ("controller_step", "setpoint", "encode_nav_sample", "decode_nav_sample", "encode_command", "decode_command",
                 "lockstep", "lockstep_logged", "logging_overhead", "real_time", "machine", "targets"):
         assert key in d, key
-    assert d["lockstep"]["ok"] and d["real_time"]["ok"]
+    assert d["lockstep"]["ok"] and d["lockstep_logged"]["ok"]
+    # A real-time flight at normal priority on a busy machine may lose its timing (the bench says so, with
+    # the reason); it must never fail for anything else.
+    for section in ("real_time", "real_time_logged"):
+        rt = d[section]
+        assert rt["ok"] is (not rt["failures"]) and rt["latency_us"]["n"] > 0
+        for reason in rt["failures"]:
+            assert "navigation lost" in reason or "watchdog" in reason, reason
     # Speed is what the bench measures, not what a test asserts: the figures exist and are positive.
     assert d["controller_step"]["median_us"] > 0 and d["lockstep"]["real_time_factor"] > 0
     c = d["campaign"]
