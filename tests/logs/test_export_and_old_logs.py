@@ -20,6 +20,7 @@ from fcstack.replay import replay
 DATA = Path(__file__).resolve().parents[1] / "data" / "logs"
 OLD_FLY, OLD_SITL = DATA / "v1-fly.mcap", DATA / "v1-sitl.mcap"
 V2_FLY, V2_SITL = DATA / "v2-fly.mcap", DATA / "v2-sitl.mcap"  # a 1.5 s lockstep demo written by log format 2
+V3_FLY, V3_SITL = DATA / "v3-fly.mcap", DATA / "v3-sitl.mcap"  # the same, log format 3 (one /step message a step)
 
 
 def _tlog_counts(path) -> Counter:
@@ -47,7 +48,7 @@ def _log_counts(log) -> Counter:
     return counts
 
 
-@pytest.mark.parametrize("path", [OLD_FLY, V2_FLY], ids=["format-1", "format-2"])
+@pytest.mark.parametrize("path", [OLD_FLY, V2_FLY, V3_FLY], ids=["format-1", "format-2", "format-3"])
 def test_tlog_round_trip_has_the_logs_message_counts(path, tmp_path):
     out = tmp_path / "flight.tlog"
     result = export_tlog(path, out)
@@ -90,18 +91,21 @@ def test_format_1_flight_log_still_reads_and_replays_exactly():
     assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
 
 
-def test_format_2_flight_log_still_reads_and_replays_exactly():
-    info = log_info(V2_FLY)
-    assert info["format_version"] == "2" and info["channels"]["/nav"]["encoding"] == "protobuf"
-    r = replay(V2_FLY)
+@pytest.mark.parametrize(("path", "version"), [(V2_FLY, "2"), (V3_FLY, "3")], ids=["format-2", "format-3"])
+def test_format_2_and_3_flight_logs_still_read_and_replay_exactly(path, version):
+    info = log_info(path)
+    assert info["format_version"] == version and info["channels"]["/nav"]["encoding"] == "protobuf"
+    assert info["channels"]["/control"]["count"] == 376  # every step's controller internals
+    r = replay(path)
     assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
 
 
-def test_format_2_sitl_log_still_plots_its_true_state(tmp_path):
+@pytest.mark.parametrize(("path", "version"), [(V2_SITL, "2"), (V3_SITL, "3")], ids=["format-2", "format-3"])
+def test_format_2_and_3_sitl_logs_still_plot_their_true_state(path, version, tmp_path):
     pytest.importorskip("matplotlib")
-    sitl = read_log(V2_SITL)
-    assert sitl.info["format_version"] == "2" and len(sitl.topic("/truth")) >= 370
-    assert any(f.name == "summary.png" for f in plot_log(V2_SITL, tmp_path))
+    sitl = read_log(path)
+    assert sitl.info["format_version"] == version and len(sitl.topic("/truth")) >= 370
+    assert any(f.name == "summary.png" for f in plot_log(path, tmp_path))
 
 
 def test_a_replay_written_from_a_format_1_log_is_the_current_format_and_exact(tmp_path):
