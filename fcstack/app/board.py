@@ -79,7 +79,8 @@ def run_board(args: BoardOptions, progress: Progress = no_progress) -> dict:
                                       "baud": args.baud, "bit_error_rate": args.bit_error_rate,
                                       "drop_rate": args.drop_rate, "stall_ms": args.stall_ms, "seed": args.seed,
                                       "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
-                      {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text}, args.lockstep)
+                      {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text}, args.lockstep,
+                      args.log_raw)
     except BaseException:
         link.close()
         if capture is not None:

@@ -41,6 +41,7 @@ class BoardOptions:
     cpu: int | None = None  # pin to this core
     qemu: bool = False  # the board firmware on QEMU's emulated Cortex-M4 instead of the Python board
     firmware: str | None = None  # with qemu: the ELF to boot (None: build it into the per-user cache)
+    log_raw: bool = False  # the 250 Hz stream's raw MAVLink frames in the log too
 
 
 def check_options(args: BoardOptions) -> None:

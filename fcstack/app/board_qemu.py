@@ -52,7 +52,7 @@ def run_board_qemu(args: BoardOptions, progress: Progress = no_progress) -> dict
                                   "stall_ms": args.stall_ms, "seed": args.seed,
                                   "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
                                  {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text},
-                                 args.lockstep)
+                                 args.lockstep, args.log_raw)
         rec = Recorder(writer, args.lockstep) if writer is not None else None
         taps = [t for t in (rec, grader) if t is not None]
 

@@ -44,11 +44,12 @@ def open_transport(conn: str) -> Transport:
 
 
 def open_flight_log(path: str | None, no_log: bool, kind: str, config: dict, attachments: dict,
-                    lockstep: bool) -> FlightLogWriter | None:
-    """The run's MCAP log (``path`` or the default name), or None with ``no_log``."""
+                    lockstep: bool, raw_stream: bool = False) -> FlightLogWriter | None:
+    """The run's MCAP log (``path`` or the default name), or None with ``no_log``; ``raw_stream``: the
+    250 Hz stream's raw MAVLink frames too (``--log-raw``)."""
     if no_log:
         return None
-    return open_log(path, kind, config, attachments, lockstep)
+    return open_log(path, kind, config, attachments, lockstep, raw_stream=raw_stream)
 
 
 def truth_grader(scenario: Scenario) -> TruthGrader | None:

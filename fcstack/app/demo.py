@@ -30,6 +30,7 @@ class DemoOptions:
     plots: bool = True
     foxglove: str | None = None  # HOST:PORT: stream the companion's flight live to Foxglove
     quiet: bool = False  # no status line
+    log_raw: bool = False  # both logs keep the 250 Hz stream's raw MAVLink frames too
 
 
 def run_demo(opts: DemoOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
@@ -46,6 +47,8 @@ def run_demo(opts: DemoOptions, progress: Progress = no_progress, status: Progre
         sitl_cmd.append("--lockstep")
     if opts.duration_s:
         sitl_cmd += ["--duration", str(opts.duration_s)]
+    if opts.log_raw:
+        sitl_cmd.append("--log-raw")
     progress(f"starting the SITL ({opts.scenario}, {'real time' if opts.real_time else 'lockstep'})")
     proc = subprocess.Popen(sitl_cmd, stdout=subprocess.PIPE, text=True, env={**os.environ})
     try:
@@ -58,7 +61,8 @@ def run_demo(opts: DemoOptions, progress: Progress = no_progress, status: Progre
         fly_summary = run_fly(FlyOptions(
             connect=f"udpout:{addr}", trajectory="spiral" if scenario.trajectory.kind == "spiral" else "hover",
             log=str(out / "flight.mcap"), duration_s=opts.duration_s or scenario.duration_s,
-            rate_hz=scenario.control_hz, foxglove=opts.foxglove, quiet=opts.quiet), progress, status)
+            rate_hz=scenario.control_hz, foxglove=opts.foxglove, quiet=opts.quiet, log_raw=opts.log_raw),
+            progress, status)
         sitl_out, _ = proc.communicate(timeout=30)
         sitl_summary = json.loads(sitl_out) if sitl_out.strip() else {}
     finally:

@@ -78,6 +78,7 @@ class FlyOptions:
     no_gcs: bool = False
     gcs_signing_key: str | None = None  # only signed frames on the ground-station links
     origin: str | None = None  # LAT,LON,ALT of the NED origin (None: DEFAULT_ORIGIN_TEXT)
+    log_raw: bool = False  # the 250 Hz stream's raw MAVLink frames in the log too
 
 
 def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress = no_progress) -> dict:
@@ -134,7 +135,7 @@ def run_fly(opts: FlyOptions, progress: Progress = no_progress, status: Progress
                 "attitude_law": "quaternion", "duration_s": None if operator else duration,
                 "origin": [origin.lat_deg, origin.lon_deg, origin.alt_m]},
                connect=opts.connect, lockstep=opts.lockstep, wait_s=opts.wait_s, log=opts.log,
-               no_log=opts.no_log, progress=progress, foxglove=opts.foxglove, status=None if opts.quiet else status,
+               no_log=opts.no_log, log_raw=opts.log_raw, progress=progress, foxglove=opts.foxglove, status=None if opts.quiet else status,
                gcs=gcs, autopilot=autopilot)
 
 
@@ -189,14 +190,15 @@ def ground_stations(autopilot: Autopilot, gcs: list, now_s: float) -> tuple[Grou
 
 def fly(link: Transport, controller: Controller, reference, duration_s: float, vehicle: Vehicle,
         signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
-        wait_s: float, log: str | None, no_log: bool, progress: Progress = no_progress,
+        wait_s: float, log: str | None, no_log: bool, log_raw: bool = False, progress: Progress = no_progress,
         foxglove: str | None = None, status: Progress | None = None, gcs: list | None = None,
         autopilot: Autopilot | None = None) -> dict:
     """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link (and the ``gcs`` links).
 
     ``foxglove``: a live view's address; ``status``: where the status line goes (None: no status line);
     ``autopilot``: the vehicle as ground stations see it (``make_autopilot``; None: the scripted flight
-    alone, no ground station); ``gcs``: open ground-station links, (name, transport, signing) each."""
+    alone, no ground station); ``gcs``: open ground-station links, (name, transport, signing) each;
+    ``log_raw``: the 250 Hz stream's raw MAVLink frames in the log too."""
     codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD, datagrams=link.datagrams)
     comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
                      lockstep=lockstep, nav_limits=vehicle.nav_limits, autopilot=autopilot)
@@ -231,7 +233,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             progress(f"board found ({'lockstep' if comp.lockstep else 'real time'}); "
                      + ("waiting for an operator on the ground-station links" if comp.operator else "arming"))
             # The log is opened once the mode is known: its time base depends on it.
-            writer = open_flight_log(log, no_log, "fly", config, attachments, comp.lockstep)
+            writer = open_flight_log(log, no_log, "fly", config, attachments, comp.lockstep, log_raw)
             live = open_live_view(foxglove, writer, comp.lockstep, "fly", progress)
             sink = live.sink if live else writer
             if sink is not None:

@@ -54,6 +54,7 @@ class SitlOptions:
     cpu: int | None = None  # pin to this core
     foxglove: str | None = None  # HOST:PORT: stream the true state live to Foxglove
     quiet: bool = False  # no status line
+    log_raw: bool = False  # the 250 Hz stream's raw MAVLink frames in the log too
 
 
 def default_scenario(opts: SitlOptions) -> str:
@@ -80,7 +81,7 @@ def run_sitl(opts: SitlOptions, progress: Progress = no_progress, status: Progre
                                  {"scenario": scenario.name, "lockstep": opts.lockstep,
                                   "control_hz": scenario.control_hz, "physics_hz": scenario.physics_hz},
                                  {"vehicle.toml": vehicle.source_text, "scenario.toml": scenario.source_text},
-                                 opts.lockstep)
+                                 opts.lockstep, opts.log_raw)
     except BaseException:
         link.close()
         raise

@@ -56,7 +56,7 @@ def cmd_sitl(args) -> int:
     try:
         summary = run_sitl(SitlOptions(args.listen, args.lockstep, args.duration, args.signing_key, args.ready_file,
                                        args.vehicle, args.scenario, args.log, args.no_log, args.realtime_priority,
-                                       args.cpu, foxglove=args.foxglove, quiet=args.quiet),
+                                       args.cpu, foxglove=args.foxglove, quiet=args.quiet, log_raw=args.log_raw),
                            console.progress, console.status)
     finally:
         console.close()
@@ -71,7 +71,7 @@ def cmd_fly(args) -> int:
                                      args.no_log, args.realtime_priority, args.cpu, foxglove=args.foxglove,
                                      quiet=args.quiet, gcs=tuple(args.gcs) if args.gcs else (DEFAULT_GCS,),
                                      no_gcs=args.no_gcs, gcs_signing_key=args.gcs_signing_key,
-                                     origin=args.origin), console.progress, console.status)
+                                     origin=args.origin, log_raw=args.log_raw), console.progress, console.status)
     finally:
         console.close()
     if not summary["ok"]:
@@ -83,7 +83,7 @@ def cmd_demo(args) -> int:
     console = Console("demo")
     try:
         result = run_demo(DemoOptions(args.out, args.scenario, args.duration, args.real_time, not args.no_plots,
-                                      args.foxglove, args.quiet), console.progress, console.status)
+                                      args.foxglove, args.quiet, args.log_raw), console.progress, console.status)
     finally:
         console.close()
     fly = result["fly"]
@@ -103,7 +103,8 @@ def cmd_board(args) -> int:
     summary = run_board(BoardOptions(args.port, args.baud, args.lockstep, args.duration, args.bit_error_rate,
                                      args.drop_rate, args.stall_ms, args.stall_every, args.seed, args.signing_key,
                                      args.ready_file, args.capture_rx, args.vehicle, args.scenario, args.log,
-                                     args.no_log, args.realtime_priority, args.cpu, args.qemu, args.firmware), progress_to_stderr("board"))
+                                     args.no_log, args.realtime_priority, args.cpu, args.qemu, args.firmware,
+                                     args.log_raw), progress_to_stderr("board"))
     return report(summary, args.json, "fcstack board --qemu summary" if args.qemu else "fcstack board summary")
 
 
@@ -126,6 +127,8 @@ def cmd_log(args) -> int:
         if "tlog" in result:
             t = result["tlog"]
             print(f"{t['tlog']}: {t['frames_rx']} frames received, {t['frames_tx']} sent")
+            if t["note"]:
+                print(f"note: {t['note']}")
         for path in result.get("csv", ()):
             print(path)
         return 0

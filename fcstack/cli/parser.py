@@ -36,10 +36,18 @@ def _add_config(p: argparse.ArgumentParser, scenario: bool = True, scenario_defa
                        + (f" (default: {scenario_default})" if scenario_default else ""))
 
 
-def _add_log(p: argparse.ArgumentParser) -> None:
+def _add_log(p: argparse.ArgumentParser, raw: bool = True) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--log", metavar="FILE", help="MCAP flight log to write (default: ./flights/<time>-<kind>.mcap)")
     g.add_argument("--no-log", action="store_true", help="write no flight log")
+    if raw:
+        _add_log_raw(p)
+
+
+def _add_log_raw(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--log-raw", action="store_true", help="keep every raw MAVLink frame in the log, the 250 Hz stream's too (default: the navigation samples', "
+                   "motor commands' and RAW_RPM frames are left out of /mavlink/*; their values are logged "
+                   "decoded, exactly, in /step and /motor_rpm)")
 
 
 def _add_realtime(p: argparse.ArgumentParser) -> None:
@@ -74,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.add_argument("--plots", metavar="DIR", help="write the paper's figures for the case as PNG into DIR")
     _add_config(p)
-    _add_log(p)
+    _add_log(p, raw=False)
 
     p = sub.add_parser("sitl", help="run the bundled plant as a MAVLink board/SITL",
                        description="The bundled quadrotor plant, playing the flight-controller board and the "
@@ -152,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--real-time", action="store_true", help="run the SITL in real time instead of lockstep")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    _add_log_raw(p)
     _add_view(p)
 
     p = sub.add_parser("board", help="board emulator on a pty or serial port",

@@ -144,6 +144,10 @@ class TlcController:
         return cmd
 
     @property
+    def saturated(self) -> bool:
+        return self.motors.saturated
+
+    @property
     def saturated_steps(self) -> int:
         return self.motors.saturated_count
 

@@ -18,6 +18,10 @@ class Controller(Protocol):
         """The last step's sub-loop values, for the flight log."""
 
     @property
+    def saturated(self) -> bool:
+        """The last step's motor allocation could not meet the command."""
+
+    @property
     def saturated_steps(self) -> int:
         """Steps in which the motor allocation could not meet the command."""
 

@@ -6,6 +6,10 @@ time, 8 bytes big-endian, microseconds since the Unix epoch. Both directions go 
 order (the source system id tells them apart). The raw channels hold datagrams or serial chunks,
 so pymavlink's parser (robust mode: garbage between frames is skipped) cuts them into frames; a
 frame gets the time of the chunk that completed it.
+
+A log of format 4 written without ``--log-raw`` holds no raw frames of the 250 Hz stream
+(``fcstack.logs.stream``): its tlog has every other frame (heartbeats, commands, acknowledgements,
+STATUSTEXT), and the result says so (``raw_capture``, ``omitted_frames``, ``note``).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fcstack.logs.errors import LogError
 from fcstack.logs.reader import FlightLog, read_log
+from fcstack.logs.stream import raw_capture
 
 _STAMP = struct.Struct(">Q")
 CSV_TOPICS = ("/nav", "/reference", "/control", "/motor_cmd", "/motor_rpm", "/truth", "/link", "/events")
@@ -46,7 +51,9 @@ def export_tlog(path, out) -> dict:
     out = Path(out)
     rx, tx = _frames(log, "rx"), _frames(log, "tx")
     if not rx and not tx:
-        raise LogError(f"{path}: the log holds no raw MAVLink (/mavlink/rx, /mavlink/tx) to export")
+        note = raw_capture(log)["note"]
+        raise LogError(f"{path}: the log holds no raw MAVLink (/mavlink/rx, /mavlink/tx) to export"
+                       + (f"; {note}" if note else ""))
     # Format 1 lockstep logs count log time from 0; the tlog wants wall-clock time: start at the log's creation.
     offset_ns = 0
     first = min(f[0] for f in rx[:1] + tx[:1])
@@ -61,7 +68,9 @@ def export_tlog(path, out) -> dict:
         raise LogError(f"{out}: file exists; not overwritten") from None
     except OSError as exc:
         raise LogError(f"cannot write {out}: {exc.strerror or exc}") from None
-    return {"tlog": str(out), "frames_rx": len(rx), "frames_tx": len(tx), "complete_log": log.complete}
+    return {"tlog": str(out), "frames_rx": len(rx), "frames_tx": len(tx), "complete_log": log.complete,
+            **raw_capture(log)}
+
 
 
 def _created_ns(log: FlightLog) -> int:

@@ -6,10 +6,21 @@ import time
 from pathlib import Path
 
 from fcstack.logs.reader import FlightLog, read_log
-from fcstack.logs.schema import CHANNELS, META_FCSTACK, META_GAINS, META_SCENARIO, META_VEHICLE, STEP_TOPIC
+from fcstack.logs.schema import (
+    CHANNELS,
+    META_FCSTACK,
+    META_GAINS,
+    META_RAW_OMITTED,
+    META_SCENARIO,
+    META_VEHICLE,
+    RAW_CAPTURE_KEY,
+    STEP_TOPIC,
+)
+from fcstack.logs.stream import raw_capture
 
 _YEAR_2000_NS = 946_684_800 * 1_000_000_000
-_OWN_KEYS = ("format", "format_version", "version", "time_base", "command_line", "created_utc")
+_OWN_KEYS = ("format", "format_version", "version", "time_base", "command_line", "created_utc", RAW_CAPTURE_KEY)
+_SHOWN_METADATA = (META_FCSTACK, META_VEHICLE, META_GAINS, META_SCENARIO, META_RAW_OMITTED)
 
 
 def log_info(path: str | Path) -> dict:
@@ -39,6 +50,7 @@ def summarize(log: FlightLog) -> dict:
         "time_base": own.get("time_base", ""),
         "command_line": own.get("command_line", ""),
         "extra": {k: v for k, v in own.items() if k not in _OWN_KEYS},
+        "raw_mavlink": raw_capture(log),
         "start_time_s": start_ns / 1e9,
         "start_utc": _utc(start_ns),
         "duration_s": (end_ns - start_ns) / 1e9,
@@ -46,9 +58,7 @@ def summarize(log: FlightLog) -> dict:
         "vehicle": dict(log.metadata.get(META_VEHICLE, {})),
         "gains": dict(log.metadata.get(META_GAINS, {})),
         "scenario": dict(log.metadata.get(META_SCENARIO, {})),
-        "other_metadata": sorted(
-            n for n in log.metadata if n not in (META_FCSTACK, META_VEHICLE, META_GAINS, META_SCENARIO)
-        ),
+        "other_metadata": sorted(n for n in log.metadata if n not in _SHOWN_METADATA),
         "attachments": {name: len(data) for name, data in log.attachments.items()},
         "events": [_event(r.log_time_ns, r.data, start_ns) for r in log.events],
     }
@@ -93,6 +103,8 @@ def format_info(d: dict) -> str:
     )
     lines.append(f"command    {d['command_line'] or '?'}")
     lines.append(f"time base  {d['time_base'] or '?'}")
+    raw = d["raw_mavlink"]
+    lines.append(f"raw        {raw['note'] or 'every MAVLink frame of the board link (' + raw['raw_capture'] + ')'}")
     for key, value in d["extra"].items():
         lines.append(f"{key:<10} {value}")
     if d.get("start_utc"):

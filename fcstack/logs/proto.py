@@ -9,10 +9,18 @@ protobuf object and 13 us for JSON) and any protobuf reader (Foxglove, ``mcap-pr
 serialized ``FileDescriptorSet``, as MCAP's protobuf profile asks.
 
 ``double`` where replay needs the exact value (navigation samples, references, commanded speeds);
+zstd packs a double that holds a float32 value (a MAVLink field) in about 4 bytes, tighter than the
+float32 itself, so the navigation sample stays double even where its values came as float32;
 ``float`` (float32) where only plots and summaries look (controller internals, the true state,
 measured speeds), and there cut to ``FLOAT_BITS`` mantissa bits (controller internals 11: relative
 error below 2^-11, 3.3 significant digits, finer than any plot; the true state and measured speeds 15):
 the zeroed low bits compress away.
+
+The quaternion of a navigation sample (log format 4): the link divides the board's float32 quaternion
+by its norm, which leaves 52 bits of noise in each double; the log keeps the float32 values instead,
+with ``q_normalize``, whenever ``normalized`` (the same division) gives the sample's quaternion back
+bit for bit (about 98 % of the samples; the others keep the exact doubles), and readers divide. The
+check is made on every sample as it is written, so a reader always gets the doubles the controller got.
 
 The raw MAVLink channels hold ``MavlinkBatch`` messages since log format 3: up to ``RAW_BATCH``
 datagrams (or serial chunks) each with its own log time, as an offset from the message's. One
@@ -23,6 +31,7 @@ the viewers nothing.
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 
@@ -74,7 +83,8 @@ _STAMP = Field("time_boot_ms", "fixed32")
 
 # A field's number is its position: new fields go at the end, so earlier files keep their meaning.
 MESSAGES: dict[str, tuple[Field, ...]] = {
-    "Nav": (_STAMP, _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("q_body_to_ned", 4), _d("omega_body_rad_s", 3)),
+    "Nav": (_STAMP, _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("q_body_to_ned", 4), _d("omega_body_rad_s", 3),
+            Field("q_normalize", "bool")),
     "Reference": (_STAMP, _d("t_s"), _d("pos_ned_m", 3), _d("vel_ned_m_s", 3), _d("yaw_rad"), _d("euler_rad", 3),
                   _d("thrust_n"), _d("acc_ned_m_s2", 3), _d("jerk_ned_m_s3", 3), _d("yaw_rate_rad_s")),
     "Control": (_STAMP, _d("t_s"), _f("pos_err_m", 3), _f("pos_int_m_s", 3), _f("vel_nom_m_s", 3),
@@ -163,10 +173,13 @@ class Encoder:
         self._any = frozenset(f.name for f in MESSAGES[message] if f.count == ANY)  # quaternion or Euler errors
         self._plans: dict[tuple, tuple] = {}
         self.unknown: set[str] = set()
+        self._prepare = _PREPARE.get(message)
 
     def encode(self, obj) -> bytes:
         if not isinstance(obj, dict):
             obj = {k: getattr(obj, k) for k in self._order if hasattr(obj, k)}
+        if self._prepare is not None:
+            obj = self._prepare(obj)
         if _NONE in map(type, obj.values()):  # (not "None in values": numpy arrays compare elementwise)
             present = tuple(k for k, v in obj.items() if v is not None)
         else:
@@ -276,6 +289,36 @@ class StepEncoder:
         return b"".join(out)
 
 
+def normalized(q) -> tuple[float, float, float, float]:
+    """``q`` divided by its norm, in doubles: how a reader restores a ``q_normalize`` sample's quaternion."""
+    q0, q1, q2, q3 = q
+    norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    return (q0 / norm, q1 / norm, q2 / norm, q3 / norm)
+
+
+_FLOAT4 = struct.Struct("<4f")
+
+
+def _float32_quaternion(nav: dict) -> dict:
+    """``nav`` with its quaternion as float32 values and ``q_normalize`` set, if ``normalized`` of those
+    gives the quaternion back exactly; else ``nav`` as it is."""
+    q = nav.get("q_body_to_ned")
+    if q is None or "q_normalize" in nav:
+        return nav
+    try:
+        q32 = _FLOAT4.unpack(_FLOAT4.pack(*q))
+        if normalized(q32) != tuple(q):
+            return nav
+    except (struct.error, OverflowError, TypeError, ValueError, ZeroDivisionError):
+        return nav  # the encoder reports what is wrong with the value, if anything
+    out = dict(nav)
+    out["q_body_to_ned"], out["q_normalize"] = q32, True
+    return out
+
+
+_PREPARE = {"Nav": _float32_quaternion}  # per message: a rewrite before packing, undone by ``to_dict``
+
+
 def _varint(n: int) -> tuple[int, ...]:
     out = []
     while n >= 0x80:
@@ -315,4 +358,6 @@ def to_dict(message) -> dict:
             out[fd.name] = list(value)
         else:
             out[fd.name] = value
+    if out.pop("q_normalize", False) and "q_body_to_ned" in out:
+        out["q_body_to_ned"] = list(normalized(out["q_body_to_ned"]))
     return out

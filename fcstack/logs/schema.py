@@ -5,9 +5,9 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | topic | encoding | content |
 |---|---|---|
 | ``/step`` | protobuf ``fcstack.Step`` | one control step: its ``nav``, ``reference``, ``control`` and ``motor_cmd`` (below) in one message; readers see the four topics |
-| ``/nav`` | protobuf ``fcstack.Nav`` | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s (double) |
+| ``/nav`` | protobuf ``fcstack.Nav`` | navigation sample as received: time_boot_ms, pos_ned_m, vel_ned_m_s, q_body_to_ned, omega_body_rad_s (the exact doubles: float32 where that is exact, as from MAVLink) |
 | ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n; with analytic derivatives acc_ned_m_s2, jerk_ned_m_s3, yaw_rate_rad_s (double) |
-| ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only) |
+| ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only), every ``CONTROL_PERIOD_MS`` and at every saturated step |
 | ``/motor_cmd`` | protobuf ``fcstack.MotorCmd`` | time_boot_ms, omega_rad_s[4] (double), saturated |
 | ``/motor_rpm`` | protobuf ``fcstack.MotorRpm`` | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |
 | ``/truth`` | protobuf ``fcstack.Truth`` | the true plant state (float32), SITL logs |
@@ -26,8 +26,11 @@ Concatenating one raw channel's payloads in log-time order gives the byte stream
 
 Metadata records (MCAP ``Metadata``, all values strings):
 
-- ``fcstack``: format, format_version, version (package), time_base, command_line, created_utc; its
-  presence marks a file as an fcstack flight log.
+- ``fcstack``: format, format_version, version (package), time_base, command_line, created_utc,
+  raw_capture (format 4: ``full`` or without the 250 Hz stream's frames); its presence marks a file
+  as an fcstack flight log.
+- ``raw_omitted`` (format 4, at the end of a log without the stream's raw frames): rx_frames,
+  tx_frames, how many frames were left out.
 - ``vehicle``, ``gains``, ``scenario``: a ``name`` key and the parameters as dotted keys (see
   ``fcstack.logs.metadata.params_metadata``); their TOML text goes in attachments
   ``vehicle.toml``, ``gains.toml``, ``scenario.toml``.
@@ -41,9 +44,10 @@ from dataclasses import dataclass
 from fcstack.logs import proto, scene
 
 FORMAT_NAME = "fcstack-flight-log"
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 # 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
-# 2: protobuf channels, one MavlinkBytes message per datagram; 3: MavlinkBatch raw messages
+# 2: protobuf channels, one MavlinkBytes message per datagram; 3: MavlinkBatch raw messages, one /step a step
+# 4: exact floats in /nav, /control at 50 Hz, raw MAVLink without the 250 Hz stream unless asked for
 PROFILE = ""  # no registered MCAP profile covers JSON plus raw MAVLink channels
 
 META_FCSTACK = "fcstack"
@@ -59,6 +63,14 @@ EVENT_KINDS = ("arm", "disarm", "watchdog", "rejected", "info", "error", "touchd
 
 RAW_ENCODING = "mavlink2"
 RAW_TOPICS = {"rx": "/mavlink/rx", "tx": "/mavlink/tx"}
+# What the raw channels hold, in the ``fcstack`` record (format 4; earlier logs hold every frame).
+RAW_CAPTURE_KEY = "raw_capture"
+RAW_CAPTURE_FULL = "full"
+RAW_CAPTURE_NO_STREAM = "without the 250 Hz stream"  # fcstack.logs.stream: in /step and /motor_rpm instead
+META_RAW_OMITTED = "raw_omitted"  # at the end of such a log: rx_frames, tx_frames left out
+
+# /control is logged every CONTROL_PERIOD_MS of sample time (50 Hz) and at every step that saturates.
+CONTROL_PERIOD_MS = 20
 
 
 @dataclass(frozen=True, slots=True)

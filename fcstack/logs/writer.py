@@ -39,11 +39,16 @@ from fcstack.logs.schema import (
     EVENT_KINDS,
     FOXGLOVE_TOPICS,
     META_FCSTACK,
+    META_RAW_OMITTED,
     PROFILE,
     PROTO_MESSAGES,
+    RAW_CAPTURE_FULL,
+    RAW_CAPTURE_KEY,
+    RAW_CAPTURE_NO_STREAM,
     RAW_TOPICS,
     STEP_TOPIC,
 )
+from fcstack.logs.stream import stream_frames
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
 
@@ -79,6 +84,8 @@ class FlightLogWriter:
     both UTC) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
     ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
     ``foxglove=False`` leaves out the ``/foxglove/*`` channels derived from the flight's records.
+    ``raw_stream=False`` leaves the 250 Hz stream's frames out of the raw channels (``fcstack.logs.stream``;
+    counted in the ``raw_omitted`` metadata record at the end); the default keeps every frame.
     """
 
     def __init__(
@@ -95,10 +102,12 @@ class FlightLogWriter:
         poll_s: float = 0.01,
         float_digits: int | None = None,
         foxglove: bool = True,
+        raw_stream: bool = True,
     ) -> None:
         self.path = None if path is None else Path(path)
         records = stringify(metadata or {})
         own = fcstack_record(records.pop(META_FCSTACK, {}), time_base, command_line)
+        own[RAW_CAPTURE_KEY] = RAW_CAPTURE_FULL if raw_stream else RAW_CAPTURE_NO_STREAM
         blobs = _attachment_bytes(attachments or {})
         try:
             self._file = _File(_open(self.path, overwrite))
@@ -126,6 +135,9 @@ class FlightLogWriter:
         self._step_id = codes[STEP_TOPIC]
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
+        self._raw_stream = bool(raw_stream)
+        self._omitted = {d: 0 for d in self._raw_codes}  # stream frames left out, per direction
+        self._direction_of = {c: d for d, c in self._raw_codes.items()}
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
         self._queue: deque = deque()
@@ -344,6 +356,8 @@ class FlightLogWriter:
                 self._drain()
                 self._put_batches()
                 self._write_summary_event()
+                if not self._raw_stream:
+                    self._mcap.write_metadata(META_RAW_OMITTED, {f"{d}_frames": str(n) for d, n in self._omitted.items()})
                 self._mcap.close()
                 self._file.check()
                 self._file.close()
@@ -444,7 +458,13 @@ class FlightLogWriter:
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
 
     def _batch(self, cid: int, log_time_ns: int, data: bytes) -> None:
-        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush."""
+        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush; the
+        stream's frames are only counted unless ``raw_stream``."""
+        if not self._raw_stream:
+            n = stream_frames(data)
+            if n:
+                self._omitted[self._direction_of[cid]] += n
+                return
         frames = self._batches[cid]
         frames.append((log_time_ns, data))
         if len(frames) >= RAW_BATCH:

@@ -17,11 +17,14 @@ from fcstack.logs import (
     default_log_path,
     params_metadata,
 )
+from fcstack.logs.schema import CONTROL_PERIOD_MS
 
 
-def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, extra: dict | None = None) -> FlightLogWriter:
+def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, extra: dict | None = None,
+             raw_stream: bool = False) -> FlightLogWriter:
     """``config``: flat strings describing the run (controller settings, trajectory, rates); ``extra``: more
-    metadata records (name -> flat string map)."""
+    metadata records (name -> flat string map); ``raw_stream``: keep the 250 Hz stream's raw MAVLink frames
+    too (by default only their decoded values are logged, ``fcstack.logs.stream``)."""
     target = path or default_log_path(kind)
     meta = {"fcstack": {"kind": kind, "version": __version__}, "run": {k: str(v) for k, v in config.items()}}
     # The parameter files also as metadata records, so any MCAP tool shows them without unpacking.
@@ -32,7 +35,7 @@ def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, e
             meta[name] = params_metadata(str(table.get("name", name)), table)
     meta.update(extra or {})
     return FlightLogWriter(target, meta, attachments, time_base=TIME_BASE_LOCKSTEP if lockstep else TIME_BASE_REAL_TIME,
-                           command_line=shlex.join(sys.argv))
+                           command_line=shlex.join(sys.argv), raw_stream=raw_stream)
 
 
 class Recorder:
@@ -42,6 +45,9 @@ class Recorder:
     the samples' time since the first sample (the log plays back at the simulated pace), in real time
     plus the monotonic clock's advance (immune to clock steps during the flight). A live view
     (``fcstack.runtime.live.LiveView``) shares the writer, so it gets the same records.
+
+    The controller's internals go with a step every ``CONTROL_PERIOD_MS`` of sample time (50 Hz) and
+    with every step whose motors saturate; the other steps carry the replay's inputs and the command.
     """
 
     def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None):
@@ -50,6 +56,7 @@ class Recorder:
         self._mono0 = time.monotonic()
         self._stamp0: int | None = None
         self.last_ns = self.start_ns
+        self._control_due: int | None = None  # the stamp from which the next step carries the internals
 
     def _t(self, now_s: float, stamp_ms: int | None = None) -> int:
         if self.lockstep:
@@ -74,11 +81,15 @@ class Recorder:
                      "yaw_rate_rad_s": ref.yaw_rate_rad_s}
         saturated = False
         tel = None
-        if self.controller is not None:
-            tel = self.controller.telemetry()
-            saturated = tel.pop("saturated")
-            del tel["motor_cmd_rad_s"], tel["t_s"]  # on /motor_cmd and /reference already
-            tel["time_boot_ms"] = stamp
+        ctrl = self.controller
+        if ctrl is not None:
+            saturated = ctrl.saturated
+            due = self._control_due
+            if saturated or due is None or stamp >= due or stamp < due - CONTROL_PERIOD_MS:  # (a stamp reset)
+                self._control_due = stamp + CONTROL_PERIOD_MS
+                tel = ctrl.telemetry()
+                del tel["saturated"], tel["motor_cmd_rad_s"], tel["t_s"]  # on /motor_cmd and /reference already
+                tel["time_boot_ms"] = stamp
         self.w.write("/step", ns, (nav, reference, tel,
                                    {"time_boot_ms": stamp, "omega_rad_s": cmd, "saturated": saturated}))
 

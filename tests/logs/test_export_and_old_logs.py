@@ -14,7 +14,8 @@ from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import LogError, log_info, read_log
 from fcstack.logs.export import export_csv, export_tlog
-from fcstack.logs.schema import FORMAT_VERSION
+from fcstack.logs.schema import FORMAT_VERSION, RAW_CAPTURE_FULL, RAW_CAPTURE_NO_STREAM
+from fcstack.logs.stream import STREAM_MESSAGES
 from fcstack.replay import replay
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "logs"
@@ -118,21 +119,30 @@ def test_a_replay_written_from_a_format_1_log_is_the_current_format_and_exact(tm
     assert again["samples"] == 376 and again["max_abs_diff_rad_s"] == 0.0
 
 
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    """A 3 s lockstep demo: the SITL and the companion as two processes, both logging (format 2)."""
+def _run_demo(out: Path, duration_s: float, *options: str) -> None:
+    """A lockstep demo: the SITL and the companion as two processes, both logging."""
     import subprocess
     import sys
+
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-m", "fcstack", "demo", "--out", str(out), "--duration", str(duration_s),
+                           "--no-plots", "--json", "--quiet", *options], capture_output=True, text=True, cwd=root,
+                          env={**os.environ, "PYTHONPATH": str(root)}, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    """A 3 s lockstep demo with the default logs."""
     import time
 
     out = tmp_path_factory.mktemp("demo")
     started_ns = time.time_ns()
-    root = Path(__file__).resolve().parents[2]
-    proc = subprocess.run([sys.executable, "-m", "fcstack", "demo", "--out", str(out), "--duration", "3",
-                           "--no-plots", "--json", "--quiet"], capture_output=True, text=True, cwd=root,
-                          env={**os.environ, "PYTHONPATH": str(root)}, timeout=120)
-    assert proc.returncode == 0, proc.stderr
+    _run_demo(out, 3.0)
     return out, started_ns
+
+
+_STREAM_NAMES = {m.name for m in STREAM_MESSAGES}
 
 
 @pytest.mark.process
@@ -141,12 +151,35 @@ def test_new_flight_log_exports_a_tlog_with_its_counts_and_replays_exactly(demo,
     flight = read_log(out / "flight.mcap")
     assert flight.channels["/mavlink/rx"] == "protobuf" and flight.info["format_version"] == str(FORMAT_VERSION)
     assert started_ns <= flight.start_ns <= started_ns + 60 * 10**9  # log time is UTC in lockstep too
-    export_tlog(out / "flight.mcap", tmp_path / "f.tlog")
+    result = export_tlog(out / "flight.mcap", tmp_path / "f.tlog")
     counts = _tlog_counts(tmp_path / "f.tlog")
     assert counts == _log_counts(flight)
-    assert counts[(BOARD[1], "ATTITUDE_QUATERNION")] >= len(flight.topic("/nav")) == 751
+    # By default the raw channels keep every frame but the 250 Hz stream's, whose values /step holds.
+    assert counts[(BOARD[1], "HEARTBEAT")] >= 1 and counts[(BOARD[1], "COMMAND_ACK")] >= 1
+    assert counts[(COMPANION[1], "COMMAND_LONG")] == 2  # arm, disarm
+    assert not {name for _, name in counts} & _STREAM_NAMES
+    assert result["raw_capture"] == RAW_CAPTURE_NO_STREAM and "--log-raw" in result["note"]
+    assert result["omitted_frames"]["rx"] >= 2 * len(flight.topic("/nav")) == 2 * 751  # both halves of each sample
+    assert result["omitted_frames"]["tx"] >= len(flight.topic("/motor_cmd")) == 751
     r = replay(out / "flight.mcap")
     assert r["samples"] == r["compared"] == 751 and r["max_abs_diff_rad_s"] == 0.0
+
+
+@pytest.mark.process
+def test_log_raw_keeps_every_frame_of_the_stream(tmp_path):
+    _run_demo(tmp_path, 1.0, "--log-raw")
+    flight = read_log(tmp_path / "flight.mcap")
+    result = export_tlog(tmp_path / "flight.mcap", tmp_path / "f.tlog")
+    counts = _tlog_counts(tmp_path / "f.tlog")
+    assert counts == _log_counts(flight)
+    assert result["raw_capture"] == RAW_CAPTURE_FULL and result["note"] == ""
+    assert counts[(BOARD[1], "ATTITUDE_QUATERNION")] >= len(flight.topic("/nav")) == 251
+    assert counts[(BOARD[1], "LOCAL_POSITION_NED")] >= 251 and counts[(BOARD[1], "RAW_RPM")] >= 4 * 50
+    assert counts[(COMPANION[1], "ACTUATOR_OUTPUT_STATUS")] >= len(flight.topic("/motor_cmd")) == 251
+    sitl = read_log(tmp_path / "sitl.mcap")
+    assert log_info(tmp_path / "sitl.mcap")["raw_mavlink"]["raw_capture"] == RAW_CAPTURE_FULL
+    assert len(sitl.raw["rx"]) >= 251  # the commands as the board received them
+    assert replay(tmp_path / "flight.mcap")["max_abs_diff_rad_s"] == 0.0
 
 
 @pytest.mark.process

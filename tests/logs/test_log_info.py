@@ -17,6 +17,7 @@ from fcstack.logs import (
     params_metadata,
     read_log,
 )
+from fcstack.logs.schema import FORMAT_VERSION
 
 NAV = {
     "time_boot_ms": 0,
@@ -69,7 +70,7 @@ def test_info_of_a_complete_flight(tmp_path):
     assert d["start_time_s"] == pytest.approx(5.0)
     assert d["time_base"] == TIME_BASE_LOCKSTEP
     assert d["command_line"] == "fcstack fly --scenario case-a"
-    assert d["version"] and d["format_version"] == "3" and d["extra"] == {"kind": "fly"}
+    assert d["version"] and d["format_version"] == str(FORMAT_VERSION) and d["extra"] == {"kind": "fly"}
     assert d["channels"]["/nav"]["count"] == 501 and d["channels"]["/nav"]["encoding"] == "protobuf"
     assert d["channels"]["/motor_rpm"]["count"] == 101
     assert "/mavlink/rx" not in d["channels"]  # a channel is recorded with its first message

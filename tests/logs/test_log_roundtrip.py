@@ -17,7 +17,15 @@ from fcstack.logs import (
     read_log,
 )
 from fcstack.logs.proto import Encoder, message_classes
-from fcstack.logs.schema import CHANNEL_BY_TOPIC, CHANNELS, EVENT_KINDS, JSON_TOPICS, PROTO_MESSAGES
+from fcstack.logs.schema import (
+    CHANNEL_BY_TOPIC,
+    CHANNELS,
+    CONTROL_PERIOD_MS,
+    EVENT_KINDS,
+    FORMAT_VERSION,
+    JSON_TOPICS,
+    PROTO_MESSAGES,
+)
 
 VEHICLE = {
     "name": "paper-quadrotor",
@@ -143,7 +151,7 @@ def test_metadata_and_attachments_read_back(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
     own = log.metadata["fcstack"]
-    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "3"
+    assert own["format"] == "fcstack-flight-log" and own["format_version"] == str(FORMAT_VERSION)
     assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
     assert own["command_line"] == "fcstack fly x"
     assert own["version"]
@@ -433,7 +441,15 @@ def test_reference_derivatives_and_desaturation_cuts_are_logged_and_replay_exact
     assert not [e for e in log.events if e.data["kind"] == "error"]  # every key has its field in the schema
     ref = log.topic("/reference")[500].data
     assert len(ref["acc_ned_m_s2"]) == 3 and len(ref["jerk_ned_m_s3"]) == 3 and any(ref["jerk_ned_m_s3"])
-    assert log.topic("/control")[500].data["desat_cut_counts"] == [0, 0, 0]
+    control = log.topic("/control")
+    assert control[100].data["desat_cut_counts"] == [0, 0, 0]
+    # The internals every CONTROL_PERIOD_MS of sample time, and at every step that saturated.
+    stamps = [r.data["time_boot_ms"] for r in control]
+    saturated = {r.data["time_boot_ms"] for r in log.topic("/motor_cmd") if r.data.get("saturated")}
+    assert saturated <= set(stamps)
+    regular = [s for s in stamps if s not in saturated]
+    assert all(b - a >= CONTROL_PERIOD_MS for a, b in zip(regular, regular[1:]))
+    assert len(control) >= 4000 // CONTROL_PERIOD_MS
     r = replay(tmp_path / "t.mcap")
     assert r["compared"] == 1001 and r["max_abs_diff_rad_s"] == 0.0
 

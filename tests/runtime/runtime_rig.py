@@ -39,6 +39,10 @@ class RecordingController:
         self.broken_after, self.broken_value = broken_after, broken_value
 
     @property
+    def saturated(self) -> bool:
+        return self.inner.saturated
+
+    @property
     def saturated_steps(self) -> int:
         return self.inner.saturated_steps
 
