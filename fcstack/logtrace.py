@@ -21,7 +21,9 @@ def _trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
     """(trace, measured_rpm as (t, [4 lists of rad/s]) or None, the log's run metadata).
 
     A flight log gives the navigation samples it received (``/nav``) with its references and
-    commands; a SITL log, which has none of those, gives the plant's true state (``/truth``).
+    commands; a SITL log, which has none of those, gives the plant's true state (``/truth``). The
+    controller's internals (``/control``, 50 Hz since log format 4) are interpolated linearly to the
+    steps between their records, as a plot's line would join them.
     """
     log = read_log(path, topics=("/nav", "/reference", "/control", "/motor_cmd", "/motor_rpm", "/truth"))
     if not log.topic("/nav") and log.topic("/truth"):
@@ -46,13 +48,14 @@ def _trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
         tr.ref_pos.append(tuple(ref["pos_ned_m"]) if ref.get("euler_rad") is None and ref else None)
         tr.ref_vel.append(tuple(ref["vel_ned_m_s"]) if ref.get("euler_rad") is None and ref else None)
         tr.euler_com.append(tuple(ref["euler_rad"]) if ref.get("euler_rad") is not None else None)
-        qc = tuple(c["q_com"]) if "q_com" in c else None
-        tr.q_com.append(qc)
+        tr.q_com.append(tuple(c["q_com"]) if "q_com" in c else None)
         tr.omega_com.append(tuple(c["omega_com_rad_s"]) if "omega_com_rad_s" in c else None)
         tr.moment_com.append(tuple(c["moment_com_n_m"]) if "moment_com_n_m" in c else None)
         tr.force_com.append(tuple(c["force_com_n"]) if "force_com_n" in c else None)
         tr.cmd.append(tuple(cmds[stamp]) if stamp in cmds else None)
-        tr.xi.append(attitude_error_xi(q, qc) if qc else math.nan)
+    for column in (tr.q_com, tr.omega_com, tr.moment_com, tr.force_com):
+        _interpolate(tr.t, column, unit=column is tr.q_com)
+    tr.xi.extend(attitude_error_xi(q, qc) if qc else math.nan for q, qc in zip(tr.q, tr.q_com))
     rpm = log.topic("/motor_rpm")
     measured = None
     if rpm and t0_ns is not None:
@@ -66,6 +69,25 @@ def _trace_from_log(path) -> tuple[Trace, tuple | None, dict]:
                     cols[i].append(last[i])
         measured = (ts, cols)
     return tr, measured, log.metadata.get("run", {})
+
+
+def _interpolate(t: list[float], rows: list, unit: bool = False) -> None:
+    """Fill the None rows between two known ones of ``rows`` by linear interpolation in ``t``, in place;
+    ``unit``: quaternions (the later one taken in the earlier one's hemisphere, the result normalised)."""
+    known = [i for i, row in enumerate(rows) if row is not None]
+    for a, b in zip(known, known[1:]):
+        if b - a < 2 or t[b] <= t[a]:
+            continue
+        ra, rb = rows[a], rows[b]
+        if unit and sum(x * y for x, y in zip(ra, rb)) < 0.0:
+            rb = tuple(-x for x in rb)
+        for i in range(a + 1, b):
+            w = (t[i] - t[a]) / (t[b] - t[a])
+            row = tuple(x + w * (y - x) for x, y in zip(ra, rb))
+            if unit:
+                norm = math.sqrt(sum(x * x for x in row))
+                row = tuple(x / norm for x in row)
+            rows[i] = row
 
 
 def _truth_trace(log) -> tuple[Trace, None, dict]:
