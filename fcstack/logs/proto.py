@@ -95,6 +95,10 @@ MESSAGES: dict[str, tuple[Field, ...]] = {
                 _f("motor_cmd_rad_s", 4), Field("desat_cut", "fixed32", 3), Field("desat_cut_counts", "fixed32", 3)),
     "MotorCmd": (_STAMP, _d("omega_rad_s", 4), Field("saturated", "bool")),
     "MotorRpm": (Field("index", "fixed32"), _f("rpm"), _f("omega_rad_s")),
+    # Format 4: the readings of one round (RAW_RPM of each motor) in one message, each with its own log
+    # time as an offset (ns) from the message's: /motor_rpm had four MCAP records a round.
+    "MotorRpms": (Field("index", "fixed32", ANY), _f("rpm", ANY), _f("omega_rad_s", ANY),
+                  Field("time_offset_ns", "fixed32", ANY)),
     "Truth": (_STAMP, _d("t_s"), _f("pos_ned_m", 3), _f("vel_ned_m_s", 3), _f("q_body_to_ned", 4),
               _f("omega_body_rad_s", 3), _f("rotor_rad_s", 4)),
 }
@@ -104,6 +108,7 @@ STEP_PARTS = (("nav", "Nav"), ("reference", "Reference"), ("control", "Control")
 MAVLINK_MESSAGE = "MavlinkBytes"  # one field: bytes data = 1 (a datagram or a serial chunk); format 2
 MAVLINK_BATCH = "MavlinkBatch"  # repeated bytes data = 1; packed sint64 time_offset_ns = 2 (from log time)
 RAW_BATCH = 64  # datagrams per MavlinkBatch at most (a flush writes a shorter one)
+RPM_MESSAGE = "MotorRpms"
 
 
 def _file_descriptor() -> descriptor_pb2.FileDescriptorProto:

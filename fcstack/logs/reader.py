@@ -26,6 +26,7 @@ from fcstack.logs.schema import (
     FORMAT_VERSION,
     META_FCSTACK,
     RAW_TOPICS,
+    RPM_TOPIC,
     STEP_TOPIC,
     STEP_TOPICS,
 )
@@ -268,11 +269,43 @@ def _add_step(log: FlightLog, channel: Channel, message: Message, wanted, decode
         log.messages.setdefault(topic, []).append(LogRecord(t, data))
 
 
+def _add_rpms(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> bool:
+    """A format 4 ``MotorRpms`` message: each reading a ``/motor_rpm`` record of its own, with its own log
+    time, as format 3 wrote them. False if the message is not one (a ``MotorRpm`` of an older log)."""
+    schema = decoders.schemas.get(channel.schema_id)
+    if schema is None or schema.name != proto.full_name(proto.RPM_MESSAGE):
+        return False
+    t = message.log_time
+    try:
+        rpms = _decode(decoders, channel, message)
+        columns = (rpms.index, rpms.rpm, rpms.omega_rad_s, rpms.time_offset_ns)
+        if len({len(c) for c in columns}) != 1:
+            raise DecodeError("as many indexes, speeds and times as readings")
+    except _DECODE_ERRORS:
+        _count(log, RPM_TOPIC, t, t)  # a damaged round: counted and kept as such
+        if wanted is None or RPM_TOPIC in wanted:
+            log.messages.setdefault(RPM_TOPIC, []).append(LogRecord(t, _undecodable(message.data)))
+        return True
+    if not rpms.index:
+        return True
+    times = [t + d for d in rpms.time_offset_ns]
+    _count(log, RPM_TOPIC, min(times), max(times), len(times))
+    if wanted is None or RPM_TOPIC in wanted:
+        for ti, i, rpm, omega in zip(times, *columns[:3]):
+            data = {"index": i, "rpm": rpm, "omega_rad_s": omega}
+            check_record(log.path, RPM_TOPIC, data)
+            log.messages.setdefault(RPM_TOPIC, []).append(LogRecord(ti, data))
+    return True
+
+
 def _add_message(log: FlightLog, channels: dict[int, Channel], message: Message, wanted, decoders) -> None:
     channel = channels.get(message.channel_id)
     if channel is None:
         return  # a message before its channel record: not written by a valid MCAP writer
     topic = channel.topic
+    if topic == RPM_TOPIC and channel.message_encoding == "protobuf" and _add_rpms(
+            log, channel, message, wanted, decoders):
+        return
     if topic == STEP_TOPIC and channel.message_encoding == "protobuf" and schema_package(channel, decoders) == \
             proto.PACKAGE:
         _add_step(log, channel, message, wanted, decoders)

@@ -7,7 +7,7 @@ the project's scalar-first Hamilton body-to-NED ``(w, x, y, z)`` is exactly the 
 frame in ``ned``, written in Foxglove's ``(x, y, z, w)`` field order.
 
 Rates are in log time and low on purpose (the 3-D view needs no more; the file stays small): poses
-50 Hz, path points 5 Hz, new path segments every second and the whole path every 15 s (a seek shows
+25 Hz (since log format 4; they were a fifth of a flight log at 50 Hz), path points 5 Hz, new path segments every second and the whole path every 15 s (a seek shows
 it), events as they come.
 """
 
@@ -34,7 +34,7 @@ TOPICS: dict[str, type] = {
     TOPIC_LOG: fm.Log,
 }
 
-POSE_PERIOD_NS = 20_000_000
+POSE_PERIOD_NS = 40_000_000
 POINT_PERIOD_NS = 200_000_000
 SEGMENT_PERIOD_NS = 1_000_000_000
 FULL_PATH_PERIOD_NS = 15_000_000_000

@@ -9,7 +9,7 @@ Topics (stable: readers, plots and Foxglove layouts depend on these names):
 | ``/reference`` | protobuf ``fcstack.Reference`` | t_s, pos_ned_m, vel_ned_m_s, yaw_rad or euler_rad, thrust_n; with analytic derivatives acc_ned_m_s2, jerk_ned_m_s3, yaw_rate_rad_s (double) |
 | ``/control`` | protobuf ``fcstack.Control`` | controller internals (float32: plots only), every ``CONTROL_PERIOD_MS`` and at every saturated step |
 | ``/motor_cmd`` | protobuf ``fcstack.MotorCmd`` | time_boot_ms, omega_rad_s[4] (double), saturated |
-| ``/motor_rpm`` | protobuf ``fcstack.MotorRpm`` | index 0..3, rpm, omega_rad_s: a measured motor speed (RAW_RPM) |
+| ``/motor_rpm`` | protobuf ``fcstack.MotorRpms`` | index 0..3, rpm, omega_rad_s: measured motor speeds (RAW_RPM), a round of them a message; readers see one record a reading, as ``fcstack.MotorRpm`` (format 3 and older) wrote them |
 | ``/truth`` | protobuf ``fcstack.Truth`` | the true plant state (float32), SITL logs |
 | ``/link`` | json | link counters (received, sent, dropped, rejected, ...): an object of numbers |
 | ``/gains`` | json | time_boot_ms (the first step it applies to), changes (parameter -> value), reset (the controller was reset first), gains_toml: a gain change in flight |
@@ -47,7 +47,8 @@ FORMAT_NAME = "fcstack-flight-log"
 FORMAT_VERSION = 4
 # 1: JSON high-rate channels, mavlink2-encoded raw channels, lockstep time from 0
 # 2: protobuf channels, one MavlinkBytes message per datagram; 3: MavlinkBatch raw messages, one /step a step
-# 4: exact floats in /nav, /control at 50 Hz, raw MAVLink without the 250 Hz stream unless asked for
+# 4: /nav's quaternion as float32 where exact, /control at 50 Hz, raw MAVLink without the 250 Hz stream unless
+#    asked for, /motor_rpm a round of readings a message
 PROFILE = ""  # no registered MCAP profile covers JSON plus raw MAVLink channels
 
 META_FCSTACK = "fcstack"
@@ -142,7 +143,7 @@ CHANNELS: tuple[ChannelSpec, ...] = (
     _proto("/reference", "Reference", "trajectory reference"),
     _proto("/control", "Control", "controller internals"),
     _proto("/motor_cmd", "MotorCmd", "commanded rotor speeds"),
-    _proto("/motor_rpm", "MotorRpm", "measured rotor speed"),
+    _proto("/motor_rpm", proto.RPM_MESSAGE, "measured rotor speeds"),
     _proto("/truth", "Truth", "true plant state (SITL and board emulator)"),
     ChannelSpec("/link", "json", "fcstack.Link", _LINK, "link counters"),
     ChannelSpec("/gains", "json", "fcstack.Gains", _GAINS, "gain changes in flight, whole gain sets"),
@@ -160,6 +161,8 @@ CHANNEL_BY_TOPIC = {c.topic: c for c in CHANNELS}
 JSON_TOPICS = tuple(c.topic for c in CHANNELS if c.message_encoding == "json")
 STEP_TOPIC = "/step"
 STEP_TOPICS = tuple(f"/{part}" for part, _ in proto.STEP_PARTS)  # where readers find a step's parts
+RPM_TOPIC = "/motor_rpm"
 PROTO_MESSAGES = {c.topic: c.schema_name.split(".", 1)[1] for c in CHANNELS
                   if c.schema_data is proto.DESCRIPTOR_SET and c.topic not in (*RAW_TOPICS.values(), STEP_TOPIC)}
+PROTO_MESSAGES[RPM_TOPIC] = "MotorRpm"  # what one reading is (the writer batches them as RPM_MESSAGE)
 FOXGLOVE_TOPICS = tuple(scene.TOPICS)

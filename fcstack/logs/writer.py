@@ -28,11 +28,12 @@ import foxglove
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from fcstack.core.interrupts import hold, release
+from fcstack.core.wire import MOTOR_COUNT
 from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.proto import RAW_BATCH, Encoder, StepEncoder, mavlink_batch
+from fcstack.logs.proto import RAW_BATCH, RPM_MESSAGE, Encoder, StepEncoder, mavlink_batch
 from fcstack.logs.scene import FoxgloveScene
 from fcstack.logs.schema import (
     CHANNELS,
@@ -46,6 +47,7 @@ from fcstack.logs.schema import (
     RAW_CAPTURE_KEY,
     RAW_CAPTURE_NO_STREAM,
     RAW_TOPICS,
+    RPM_TOPIC,
     STEP_TOPIC,
 )
 from fcstack.logs.stream import stream_frames
@@ -60,6 +62,7 @@ _MAX_ERROR_EVENTS = 10
 _IDLE_GRACE_S = 0.2  # the writer thread takes over when the loop has offered no idle time for this long
 _IDLE_BACKLOG = 20_000  # ... or when this many messages wait (a loop that is idle too rarely)
 _U64 = 1 << 64
+_U32 = 1 << 32
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,6 +141,9 @@ class FlightLogWriter:
         self._raw_stream = bool(raw_stream)
         self._omitted = {d: 0 for d in self._raw_codes}  # stream frames left out, per direction
         self._direction_of = {c: d for d, c in self._raw_codes.items()}
+        self._rpm_id = codes[RPM_TOPIC]
+        self._rpm_encoder = Encoder(RPM_MESSAGE)
+        self._rpms: list[tuple[int, int, float, float]] = []  # (log time ns, index, rpm, omega): one round
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
         self._queue: deque = deque()
@@ -408,6 +414,9 @@ class FlightLogWriter:
                     self._report_unknown(cid, encoder, when)
                 if cid == self._step_id:
                     count = sum(part is not None for part in obj)  # readers see each part as a record
+                elif cid == self._rpm_id:
+                    self._batch_rpm(log_time_ns, obj)
+                    return
             elif cid in self._json:
                 data = to_json_bytes(obj, self._float_digits)
             else:
@@ -479,6 +488,29 @@ class FlightLogWriter:
         for cid, frames in self._batches.items():
             if frames:
                 self._put_batch(cid, frames)
+        if self._rpms:
+            self._put_rpms()
+
+    def _batch_rpm(self, log_time_ns: int, reading) -> None:
+        """A measured speed (already checked by the ``MotorRpm`` encoder) waits for its round: a
+        ``MotorRpms`` message is written with every ``MOTOR_COUNT`` readings and before every flush."""
+        values = tuple(reading.get(k) if isinstance(reading, dict) else getattr(reading, k, None)
+                       for k in ("index", "rpm", "omega_rad_s"))
+        if None in values:
+            raise ValueError("a measured speed needs its index, rpm and omega_rad_s")
+        if self._rpms and not 0 <= log_time_ns - self._rpms[0][0] < _U32:
+            self._put_rpms()  # offsets are fixed32 from the round's first reading
+        self._rpms.append((log_time_ns, *values))
+        if len(self._rpms) >= MOTOR_COUNT:
+            self._put_rpms()
+
+    def _put_rpms(self) -> None:
+        rows, self._rpms = self._rpms, []
+        first = rows[0][0]
+        data = self._rpm_encoder.encode({"index": [r[1] for r in rows], "rpm": [r[2] for r in rows],
+                                         "omega_rad_s": [r[3] for r in rows],
+                                         "time_offset_ns": [r[0] - first for r in rows]})
+        self._put(self._rpm_id, first, data, len(rows))
 
     def _own_event(self, kind: str, text: str, fields: dict, log_time_ns: int | None = None) -> None:
         body = {"kind": kind, "text": text, "fields": fields}

@@ -14,6 +14,7 @@ from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import LogError, log_info, read_log
 from fcstack.logs.export import export_csv, export_tlog
+from fcstack.logs.scene import POSE_PERIOD_NS
 from fcstack.logs.schema import FORMAT_VERSION, RAW_CAPTURE_FULL, RAW_CAPTURE_NO_STREAM
 from fcstack.logs.stream import STREAM_MESSAGES
 from fcstack.replay import replay
@@ -190,7 +191,7 @@ def test_sitl_log_shows_the_true_vehicle_in_foxglove_and_plots(demo, tmp_path):
     sitl = read_log(out / "sitl.mcap")
     truth = {r.log_time_ns: r.data for r in sitl.topic("/truth")}
     body = [r for r in sitl.topic("/foxglove/tf") if r.data.child_frame_id == "base_link"]
-    assert len(body) >= 140
+    assert len(body) >= 0.9 * 3e9 / POSE_PERIOD_NS  # the 3 s flight's poses
     for r in body:
         p = truth[r.log_time_ns]["pos_ned_m"]
         # /truth keeps 15 mantissa bits (plots only); the pose was made from the full value

@@ -60,8 +60,8 @@ def test_vehicle_transform_and_pose_are_the_logged_navigation_samples(flight):
     _, _, decoded, log = flight
     nav = {r.log_time_ns: r.data for r in log.topic("/nav")}
     body = [(t, m) for t, m in decoded["/foxglove/tf"] if m.child_frame_id == FRAME_BODY]
-    # 50 Hz over 12 s
-    assert abs(len(body) - 12.0 * 1e9 / POSE_PERIOD_NS) <= 2
+    # 25 Hz over 12 s
+    assert POSE_PERIOD_NS == 40_000_000 and abs(len(body) - 12.0 * 1e9 / POSE_PERIOD_NS) <= 2
     for t, m in body:
         d = nav[t]
         assert m.parent_frame_id == FRAME_NED
@@ -79,7 +79,7 @@ def test_reference_pose_is_the_logged_reference_with_its_heading(flight):
     _, _, decoded, log = flight
     ref = {r.log_time_ns: r.data for r in log.topic("/reference")}
     tfs = [(t, m) for t, m in decoded["/foxglove/tf"] if m.child_frame_id == FRAME_REFERENCE]
-    assert len(tfs) > 500
+    assert abs(len(tfs) - 12.0 * 1e9 / POSE_PERIOD_NS) <= 2
     for t, m in tfs:
         d = ref[t]
         assert [m.translation.x, m.translation.y, m.translation.z] == d["pos_ned_m"]

@@ -411,8 +411,10 @@ def test_a_complete_log_is_indexed_for_seeking_readers_and_decodes_with_mcap_pro
         topics = {c.id: c.topic for c in summary.channels.values()}
         counts = {topics[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
         ours = read_log(tmp_path / "a.mcap").counts
-        # The raw channels batch their datagrams (MavlinkBatch): one MCAP message here, every datagram counted
-        assert counts == {**ours, "/mavlink/rx": 1, "/mavlink/tx": 1} and ours["/mavlink/rx"] == 4
+        # The raw channels batch their datagrams (MavlinkBatch) and /motor_rpm its readings (MotorRpms): one
+        # MCAP message each here, every datagram and reading counted
+        assert counts == {**ours, "/mavlink/rx": 1, "/mavlink/tx": 1, "/motor_rpm": 1} and ours["/mavlink/rx"] == 4
+        assert ours["/motor_rpm"] == 3
         assert {s.encoding for s in summary.schemas.values()} == {"jsonschema", "protobuf"}
         nav = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/nav"])]
         assert list(nav[0].pos_ned_m) == SAMPLES["/nav"]["pos_ned_m"] and len(nav) == 4

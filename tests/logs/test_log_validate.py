@@ -26,15 +26,16 @@ def _check_all(path) -> int:
     return n
 
 
-def test_a_format_2_case_log_and_format_1_logs_pass(tmp_path):
+def test_a_new_case_log_and_logs_of_formats_1_to_3_pass(tmp_path):
     vehicle, gains, sc = load_vehicle(), load_gains("tracking"), load_scenario("case-b")
     logs = CaseLogs(str(tmp_path / "b.mcap"), "B", vehicle, gains, sc.source_text, sc.control_hz, sc.mode,
                     sc.trajectory)
     run_scenario(vehicle, gains, sc, duration_s=1.0, recorder=logs.recorder("B", "quaternion", "improved"))
     logs.close()
     assert "yaw_rad" not in read_log(tmp_path / "b.mcap").topic("/reference")[0].data  # unset: left out
-    assert _check_all(tmp_path / "b.mcap") > 4 * 250
-    assert _check_all(DATA / "v1-fly.mcap") > 0 and _check_all(DATA / "v1-sitl.mcap") > 0
+    assert _check_all(tmp_path / "b.mcap") > 3 * 250  # nav, reference and command a step; /control at 50 Hz
+    for name in ("v1-fly", "v1-sitl", "v2-fly", "v2-sitl", "v3-fly", "v3-sitl"):
+        assert _check_all(DATA / f"{name}.mcap") > 0
 
 
 @pytest.mark.parametrize(("topic", "data", "why"), [
