@@ -240,7 +240,7 @@ def _fly_through_faults(tmp_path: Path, seed: int) -> tuple[Flight, dict, Path, 
     capture, fly_log = tmp_path / f"rx-{seed}.txt", tmp_path / f"fly-{seed}.mcap"
     with board(tmp_path, "--scenario", "case-b", "--duration", "10", "--bit-error-rate", "1e-4",
                "--drop-rate", "0.001", "--seed", str(seed), "--capture-rx", str(capture)) as b:
-        f = fly(b.device, "--trajectory", "spiral", "--duration", "10", "--log", str(fly_log))
+        f = fly(b.device, "--trajectory", "spiral", "--duration", "10", "--log", str(fly_log), "--log-raw")
         s = b.result()
     return f, s, capture, fly_log
 
