@@ -225,7 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     q = lsub.add_parser("export", help="write the raw MAVLink as a .tlog, the main channels as CSV",
                         description="Export a flight log: --tlog writes a standard timestamped MAVLink telemetry "
                         "log (both directions; mavlogdump.py, MAVExplorer, QGroundControl and Mission Planner read "
-                        "it); --csv writes one CSV per main channel (/nav, /reference, /control, ...).")
+                        "it) of what the log captured: a log written without --log-raw holds every frame but the "
+                        "250 Hz stream's (navigation samples, motor commands, RAW_RPM), whose values --csv has; "
+                        "--csv writes one CSV per main channel (/nav, /reference, /control, ...).")
     q.add_argument("file", help="MCAP flight log")
     q.add_argument("--tlog", metavar="OUT", help="telemetry log to write (never overwritten)")
     q.add_argument("--csv", metavar="DIR", help="folder for the CSV files")

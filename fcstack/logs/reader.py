@@ -222,11 +222,15 @@ def _count(log: FlightLog, topic: str, first: int, last: int, n: int = 1) -> Non
         log.end_ns = last
 
 
+def _schema_is(decoders: _Decoders, channel: Channel, message_name: str) -> bool:
+    schema = decoders.schemas.get(channel.schema_id)
+    return schema is not None and schema.name == proto.full_name(message_name)
+
+
 def _add_batch(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> bool:
     """A format 3 raw channel's ``MavlinkBatch``: every datagram counted and kept with its own log time.
     False if the message is not one (format 2's ``MavlinkBytes``, or another schema)."""
-    schema = decoders.schemas.get(channel.schema_id)
-    if schema is None or schema.name != proto.full_name(proto.MAVLINK_BATCH):
+    if not _schema_is(decoders, channel, proto.MAVLINK_BATCH):
         return False
     t = message.log_time
     try:
@@ -272,8 +276,7 @@ def _add_step(log: FlightLog, channel: Channel, message: Message, wanted, decode
 def _add_rpms(log: FlightLog, channel: Channel, message: Message, wanted, decoders) -> bool:
     """A format 4 ``MotorRpms`` message: each reading a ``/motor_rpm`` record of its own, with its own log
     time, as format 3 wrote them. False if the message is not one (a ``MotorRpm`` of an older log)."""
-    schema = decoders.schemas.get(channel.schema_id)
-    if schema is None or schema.name != proto.full_name(proto.RPM_MESSAGE):
+    if not _schema_is(decoders, channel, proto.RPM_MESSAGE):
         return False
     t = message.log_time
     try:
