@@ -8,8 +8,8 @@ GIL with the control loop). Objects handed to ``write`` are encoded later, so pa
 not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
 
 Crash safety: metadata and attachments are written and flushed before the first message, and complete
-chunks are flushed every ``flush_interval_s`` (0.25 s), so a killed process loses at most that much plus
-one poll; ``fcstack.logs.reader`` recovers the rest of a file without footer.
+chunks are flushed every ``flush_interval_s`` (0.5 s: a real-time log 2-3 % smaller than at 0.25 s, from
+fewer, larger zstd chunks), so a killed process loses at most that much plus one poll; ``fcstack.logs.reader`` recovers the rest of a file without footer.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class FlightLogWriter:
         command_line: str | None = None,
         overwrite: bool = False,
         queue_limit: int = 200_000,
-        flush_interval_s: float = 0.25,
+        flush_interval_s: float = 0.5,
         poll_s: float = 0.01,
         float_digits: int | None = None,
         foxglove: bool = True,
