@@ -295,9 +295,12 @@ class StepEncoder:
 
 
 def normalized(q) -> tuple[float, float, float, float]:
-    """``q`` divided by its norm, in doubles: how a reader restores a ``q_normalize`` sample's quaternion."""
+    """``q`` divided by its norm, in doubles: how a reader restores a ``q_normalize`` sample's quaternion
+    (a zero quaternion stays zero)."""
     q0, q1, q2, q3 = q
     norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    if not norm:
+        return (q0, q1, q2, q3)
     return (q0 / norm, q1 / norm, q2 / norm, q3 / norm)
 
 
@@ -314,7 +317,7 @@ def _float32_quaternion(nav: dict) -> dict:
         q32 = _FLOAT4.unpack(_FLOAT4.pack(*q))
         if normalized(q32) != tuple(q):
             return nav
-    except (struct.error, OverflowError, TypeError, ValueError, ZeroDivisionError):
+    except (struct.error, OverflowError, TypeError, ValueError):
         return nav  # the encoder reports what is wrong with the value, if anything
     out = dict(nav)
     out["q_body_to_ned"], out["q_normalize"] = q32, True
@@ -363,6 +366,6 @@ def to_dict(message) -> dict:
             out[fd.name] = list(value)
         else:
             out[fd.name] = value
-    if out.pop("q_normalize", False) and "q_body_to_ned" in out:
+    if out.pop("q_normalize", False) and len(out.get("q_body_to_ned", ())) == 4:  # (else the record check says why)
         out["q_body_to_ned"] = list(normalized(out["q_body_to_ned"]))
     return out

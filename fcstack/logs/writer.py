@@ -9,7 +9,8 @@ not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
 
 Crash safety: metadata and attachments are written and flushed before the first message, and complete
 chunks are flushed every ``flush_interval_s`` (0.5 s: a real-time log 2-3 % smaller than at 0.25 s, from
-fewer, larger zstd chunks), so a killed process loses at most that much plus one poll; ``fcstack.logs.reader`` recovers the rest of a file without footer.
+fewer, larger zstd chunks), so a killed process loses at most that much plus one poll;
+``fcstack.logs.reader`` recovers the rest of a file without footer.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
+from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter, read_log
+from fcstack.logs.proto import DESCRIPTOR_SET, message_classes
+
 ROOT = Path(__file__).resolve().parents[2]
 V1 = ROOT / "tests" / "data" / "logs" / "v1-fly.mcap"
 
@@ -72,3 +75,27 @@ def test_the_unmodified_log_still_replays_exactly(tmp_path):
     run = fcstack("replay", str(log), "--json")
     assert run.returncode == 0, run.stderr
     assert json.loads(run.stdout)["max_abs_diff_rad_s"] == 0.0
+
+
+@pytest.mark.parametrize("q", [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [float("nan")] * 4, [1e300] * 4],
+                         ids=["zero", "three-values", "nan", "huge"])
+def test_a_hostile_float32_quaternion_is_read_or_refused_in_one_line(tmp_path, q):
+    step = message_classes(DESCRIPTOR_SET)["fcstack.Step"]()
+    step.nav.time_boot_ms, step.nav.q_normalize = 4, True
+    step.nav.pos_ned_m.extend([0.0] * 3)
+    step.nav.vel_ned_m_s.extend([0.0] * 3)
+    step.nav.omega_body_rad_s.extend([0.0] * 3)
+    step.nav.q_body_to_ned.extend(q)
+    src = tmp_path / "a.mcap"
+    with FlightLogWriter(src, time_base=TIME_BASE_LOCKSTEP) as w:
+        w.write("/step", 1_000, ({"time_boot_ms": 4, "pos_ned_m": (0.0,) * 3, "vel_ned_m_s": (0.0,) * 3,
+                                  "q_body_to_ned": (1.0, 0.0, 0.0, 0.0), "omega_body_rad_s": (0.0,) * 3},
+                                 None, None, None))
+    bad = rewrite(src, tmp_path / "bad.mcap",
+                  replace=lambda topic, t, data: step.SerializeToString() if topic == "/step" else data)
+    log = read_log(bad)  # never a traceback: the sample read as stored, or the record refused as damaged
+    nav = log.topic("/nav")
+    if nav:
+        assert len(q) == 4 and len(nav) == 1 and len(nav[0].data["q_body_to_ned"]) == 4
+    else:
+        assert not log.complete and "q_body_to_ned" in log.truncation
