@@ -8,8 +8,9 @@ GIL with the control loop). Objects handed to ``write`` are encoded later, so pa
 not mutated afterwards (tuples, dataclasses such as ``NavSample``, fresh dicts).
 
 Crash safety: metadata and attachments are written and flushed before the first message, and complete
-chunks are flushed every ``flush_interval_s`` (0.25 s), so a killed process loses at most that much plus
-one poll; ``fcstack.logs.reader`` recovers the rest of a file without footer.
+chunks are flushed every ``flush_interval_s`` (0.5 s: a real-time log 2-3 % smaller than at 0.25 s, from
+fewer, larger zstd chunks), so a killed process loses at most that much plus one poll;
+``fcstack.logs.reader`` recovers the rest of a file without footer.
 """
 
 from __future__ import annotations
@@ -28,22 +29,29 @@ import foxglove
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from fcstack.core.interrupts import hold, release
+from fcstack.core.wire import MOTOR_COUNT
 from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.proto import RAW_BATCH, Encoder, StepEncoder, mavlink_batch
+from fcstack.logs.proto import RAW_BATCH, RPM_MESSAGE, Encoder, StepEncoder, mavlink_batch
 from fcstack.logs.scene import FoxgloveScene
 from fcstack.logs.schema import (
     CHANNELS,
     EVENT_KINDS,
     FOXGLOVE_TOPICS,
     META_FCSTACK,
+    META_RAW_OMITTED,
     PROFILE,
     PROTO_MESSAGES,
+    RAW_CAPTURE_FULL,
+    RAW_CAPTURE_KEY,
+    RAW_CAPTURE_NO_STREAM,
     RAW_TOPICS,
+    RPM_TOPIC,
     STEP_TOPIC,
 )
+from fcstack.logs.stream import stream_frames
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
 
@@ -55,6 +63,7 @@ _MAX_ERROR_EVENTS = 10
 _IDLE_GRACE_S = 0.2  # the writer thread takes over when the loop has offered no idle time for this long
 _IDLE_BACKLOG = 20_000  # ... or when this many messages wait (a loop that is idle too rarely)
 _U64 = 1 << 64
+_U32 = 1 << 32
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +88,8 @@ class FlightLogWriter:
     both UTC) is given as ``time_base=`` or as ``metadata["fcstack"]["time_base"]``.
     ``float_digits=9`` rounds floats in JSON messages to 9 significant digits (exact for float32).
     ``foxglove=False`` leaves out the ``/foxglove/*`` channels derived from the flight's records.
+    ``raw_stream=False`` leaves the 250 Hz stream's frames out of the raw channels (``fcstack.logs.stream``;
+    counted in the ``raw_omitted`` metadata record at the end); the default keeps every frame.
     """
 
     def __init__(
@@ -91,14 +102,16 @@ class FlightLogWriter:
         command_line: str | None = None,
         overwrite: bool = False,
         queue_limit: int = 200_000,
-        flush_interval_s: float = 0.25,
+        flush_interval_s: float = 0.5,
         poll_s: float = 0.01,
         float_digits: int | None = None,
         foxglove: bool = True,
+        raw_stream: bool = True,
     ) -> None:
         self.path = None if path is None else Path(path)
         records = stringify(metadata or {})
         own = fcstack_record(records.pop(META_FCSTACK, {}), time_base, command_line)
+        own[RAW_CAPTURE_KEY] = RAW_CAPTURE_FULL if raw_stream else RAW_CAPTURE_NO_STREAM
         blobs = _attachment_bytes(attachments or {})
         try:
             self._file = _File(_open(self.path, overwrite))
@@ -126,6 +139,12 @@ class FlightLogWriter:
         self._step_id = codes[STEP_TOPIC]
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
+        self._raw_stream = bool(raw_stream)
+        self._omitted = {d: 0 for d in self._raw_codes}  # stream frames left out, per direction
+        self._direction_of = {c: d for d, c in self._raw_codes.items()}
+        self._rpm_id = codes[RPM_TOPIC]
+        self._rpm_encoder = Encoder(RPM_MESSAGE)
+        self._rpms: list[tuple[int, int, float, float]] = []  # (log time ns, index, rpm, omega): one round
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
         self._queue: deque = deque()
@@ -344,6 +363,8 @@ class FlightLogWriter:
                 self._drain()
                 self._put_batches()
                 self._write_summary_event()
+                if not self._raw_stream:
+                    self._mcap.write_metadata(META_RAW_OMITTED, {f"{d}_frames": str(n) for d, n in self._omitted.items()})
                 self._mcap.close()
                 self._file.check()
                 self._file.close()
@@ -394,6 +415,9 @@ class FlightLogWriter:
                     self._report_unknown(cid, encoder, when)
                 if cid == self._step_id:
                     count = sum(part is not None for part in obj)  # readers see each part as a record
+                elif cid == self._rpm_id:
+                    self._batch_rpm(log_time_ns, obj)
+                    return
             elif cid in self._json:
                 data = to_json_bytes(obj, self._float_digits)
             else:
@@ -444,7 +468,13 @@ class FlightLogWriter:
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
 
     def _batch(self, cid: int, log_time_ns: int, data: bytes) -> None:
-        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush."""
+        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush; the
+        stream's frames are only counted unless ``raw_stream``."""
+        if not self._raw_stream:
+            n = stream_frames(data)
+            if n:
+                self._omitted[self._direction_of[cid]] += n
+                return
         frames = self._batches[cid]
         frames.append((log_time_ns, data))
         if len(frames) >= RAW_BATCH:
@@ -459,6 +489,29 @@ class FlightLogWriter:
         for cid, frames in self._batches.items():
             if frames:
                 self._put_batch(cid, frames)
+        if self._rpms:
+            self._put_rpms()
+
+    def _batch_rpm(self, log_time_ns: int, reading) -> None:
+        """A measured speed (already checked by the ``MotorRpm`` encoder) waits for its round: a
+        ``MotorRpms`` message is written with every ``MOTOR_COUNT`` readings and before every flush."""
+        values = tuple(reading.get(k) if isinstance(reading, dict) else getattr(reading, k, None)
+                       for k in ("index", "rpm", "omega_rad_s"))
+        if None in values:
+            raise ValueError("a measured speed needs its index, rpm and omega_rad_s")
+        if self._rpms and not 0 <= log_time_ns - self._rpms[0][0] < _U32:
+            self._put_rpms()  # offsets are fixed32 from the round's first reading
+        self._rpms.append((log_time_ns, *values))
+        if len(self._rpms) >= MOTOR_COUNT:
+            self._put_rpms()
+
+    def _put_rpms(self) -> None:
+        rows, self._rpms = self._rpms, []
+        first = rows[0][0]
+        data = self._rpm_encoder.encode({"index": [r[1] for r in rows], "rpm": [r[2] for r in rows],
+                                         "omega_rad_s": [r[3] for r in rows],
+                                         "time_offset_ns": [r[0] - first for r in rows]})
+        self._put(self._rpm_id, first, data, len(rows))
 
     def _own_event(self, kind: str, text: str, fields: dict, log_time_ns: int | None = None) -> None:
         body = {"kind": kind, "text": text, "fields": fields}

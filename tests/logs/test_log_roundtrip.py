@@ -17,7 +17,15 @@ from fcstack.logs import (
     read_log,
 )
 from fcstack.logs.proto import Encoder, message_classes
-from fcstack.logs.schema import CHANNEL_BY_TOPIC, CHANNELS, EVENT_KINDS, JSON_TOPICS, PROTO_MESSAGES
+from fcstack.logs.schema import (
+    CHANNEL_BY_TOPIC,
+    CHANNELS,
+    CONTROL_PERIOD_MS,
+    EVENT_KINDS,
+    FORMAT_VERSION,
+    JSON_TOPICS,
+    PROTO_MESSAGES,
+)
 
 VEHICLE = {
     "name": "paper-quadrotor",
@@ -143,7 +151,7 @@ def test_metadata_and_attachments_read_back(tmp_path):
     _write_all(tmp_path / "a.mcap")
     log = read_log(tmp_path / "a.mcap")
     own = log.metadata["fcstack"]
-    assert own["format"] == "fcstack-flight-log" and own["format_version"] == "3"
+    assert own["format"] == "fcstack-flight-log" and own["format_version"] == str(FORMAT_VERSION)
     assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
     assert own["command_line"] == "fcstack fly x"
     assert own["version"]
@@ -403,8 +411,10 @@ def test_a_complete_log_is_indexed_for_seeking_readers_and_decodes_with_mcap_pro
         topics = {c.id: c.topic for c in summary.channels.values()}
         counts = {topics[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
         ours = read_log(tmp_path / "a.mcap").counts
-        # The raw channels batch their datagrams (MavlinkBatch): one MCAP message here, every datagram counted
-        assert counts == {**ours, "/mavlink/rx": 1, "/mavlink/tx": 1} and ours["/mavlink/rx"] == 4
+        # The raw channels batch their datagrams (MavlinkBatch) and /motor_rpm its readings (MotorRpms): one
+        # MCAP message each here, every datagram and reading counted
+        assert counts == {**ours, "/mavlink/rx": 1, "/mavlink/tx": 1, "/motor_rpm": 1} and ours["/mavlink/rx"] == 4
+        assert ours["/motor_rpm"] == 3
         assert {s.encoding for s in summary.schemas.values()} == {"jsonschema", "protobuf"}
         nav = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/nav"])]
         assert list(nav[0].pos_ned_m) == SAMPLES["/nav"]["pos_ned_m"] and len(nav) == 4
@@ -433,7 +443,15 @@ def test_reference_derivatives_and_desaturation_cuts_are_logged_and_replay_exact
     assert not [e for e in log.events if e.data["kind"] == "error"]  # every key has its field in the schema
     ref = log.topic("/reference")[500].data
     assert len(ref["acc_ned_m_s2"]) == 3 and len(ref["jerk_ned_m_s3"]) == 3 and any(ref["jerk_ned_m_s3"])
-    assert log.topic("/control")[500].data["desat_cut_counts"] == [0, 0, 0]
+    control = log.topic("/control")
+    assert control[100].data["desat_cut_counts"] == [0, 0, 0]
+    # The internals every CONTROL_PERIOD_MS of sample time, and at every step that saturated.
+    stamps = [r.data["time_boot_ms"] for r in control]
+    saturated = {r.data["time_boot_ms"] for r in log.topic("/motor_cmd") if r.data.get("saturated")}
+    assert saturated <= set(stamps)
+    regular = [s for s in stamps if s not in saturated]
+    assert all(b - a >= CONTROL_PERIOD_MS for a, b in zip(regular, regular[1:]))
+    assert len(control) >= 4000 // CONTROL_PERIOD_MS
     r = replay(tmp_path / "t.mcap")
     assert r["compared"] == 1001 and r["max_abs_diff_rad_s"] == 0.0
 
