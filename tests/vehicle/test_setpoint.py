@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fcstack.config import load_vehicle
@@ -71,6 +71,7 @@ def at_rest_at(r: Reference, p) -> None:
 
 @settings(max_examples=15)
 @given(start=point, target=point, yaw0=yaw, yaw1=yaw)
+@example(start=(0.0, 0.0, 0.0), target=(0.0, 0.0, 0.0), yaw0=0.0, yaw1=-3.1415926535897927)
 def test_a_step_in_the_target_reaches_the_controller_smooth_within_limits_and_arrives(start, target, yaw0, yaw1):
     gen = SetpointGenerator(LIM, DT, Reference(pos_ned_m=start, yaw_rad=yaw0))
     gen.go_to(target, yaw1)
@@ -79,7 +80,7 @@ def test_a_step_in_the_target_reaches_the_controller_smooth_within_limits_and_ar
     assert_continuous(refs)
     assert_within_limits(refs)
     at_rest_at(refs[-1], target)
-    assert refs[-1].yaw_rad == pytest.approx(wrap_pi(yaw1), abs=1e-9)
+    assert abs(wrap_pi(refs[-1].yaw_rad - yaw1)) <= 1e-9  # the same heading: -pi + 4e-16 may arrive as pi
     # The first period after the step moves no more than a jerk-limited start can: j dt^3 / 6 per axis.
     for i in range(3):
         assert abs(refs[1].pos_ned_m[i] - start[i]) <= LIM.jerk_m_s3 * DT ** 3 / 6 * (1 + 1e-6)
