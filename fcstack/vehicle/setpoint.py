@@ -61,6 +61,12 @@ def _peak(v: float, a: float, jerk: float) -> float:
     return abs(v) + rise
 
 
+def _on_limit(limit: float, x: float) -> float:
+    """``limit``, or ``|x|`` where it exceeds the limit only by rounding (a relative 1e-9)."""
+    ax = abs(x)
+    return ax if limit < ax <= limit * (1.0 + 1e-9) else limit
+
+
 def _leave_room(box: list[float], now: Vec3, limit: float) -> bool:
     """If ``now`` lies outside ``box`` on one horizontal axis (it can on one at most, its norm being
     within ``limit``), cut the other axis's side to what the norm leaves it, in place; True if cut."""
@@ -144,6 +150,9 @@ class SetpointGenerator:
         ax, ay = _shares(dx, dy, _ACC_FLOOR)
         v, a, j = lim.vel_xy_m_s, lim.acc_xy_m_s2, lim.jerk_m_s3
         vbox, abox, jbox = [v * vx, v * vy], [a * ax, a * ay], [j * ax, j * ay]
+        v0, a0 = self._v, self._a
+        for i in (0, 1):  # cruising on a limit, rounded a hair past it, is on it (ruckig cannot plan the hair)
+            vbox[i], abox[i] = _on_limit(vbox[i], v0[i]), _on_limit(abox[i], a0[i])
         self._nominal = (vbox[0], vbox[1], abox[0], abox[1], jbox[0], jbox[1])
         # Under way, one axis's velocity can lie outside its new share, or get there before its acceleration
         # can be turned round: ruckig brakes it on that axis, and the other axis, free to use its whole
@@ -151,7 +160,6 @@ class SetpointGenerator:
         # the other only the speed the norm leaves it (likewise for the acceleration), until the braking is
         # over; then the profile is planned again with the whole shares (``step``).
         self._replan = False
-        v0, a0 = self._v, self._a
         for i, k in ((0, 1), (1, 0)):
             if _peak(v0[i], a0[i], jbox[i]) > vbox[i]:
                 # The split of the jerk that leaves the other axis the most speed beyond its own peak.

@@ -102,6 +102,7 @@ def test_a_move_from_rest_runs_on_the_straight_line_at_the_speed_limit():
 
 @settings(max_examples=15)
 @given(first=point, second=point, when=st.integers(1, 1500), yaw1=yaw, yaw2=yaw)
+@example(first=(10.0, 8.0, 0.0), second=(10.0, 8.0, 0.0), when=632, yaw1=0.0, yaw2=0.0)  # cruising on the limit
 def test_retargeting_mid_motion_is_smooth_and_reaches_the_new_target(first, second, when, yaw1, yaw2):
     gen = SetpointGenerator(LIM, DT, Reference())
     gen.go_to(first, yaw1)
