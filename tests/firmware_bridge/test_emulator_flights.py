@@ -19,6 +19,7 @@ from rt_procs import REALTIME_ARGS
 
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.control.tlc import TlcController
+from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import read_log
 from fcstack.runtime.companion import Companion
 from fcstack.runtime.loop import run
@@ -274,20 +275,19 @@ def test_bit_errors_and_drops(tmp_path, cref, seed):
     counters = next(line.counters for line in out if line.kind == "counters")
     assert counters["parse_errors"] > 0
 
-    # Every command frame that arrived unaltered is among the decoded ones: after a frame fails its
-    # CRC the receive path parses again from the byte after that frame's start, so neither a
-    # corrupted length nor a chain of false start bytes can swallow an intact frame. (Only the last
-    # frame's worth of bytes of the capture is left out: a bad frame begun there had no bytes left
-    # to fail on before the run ended.)
+    # Every command the stack's own stream parser (fcstack.link.codec, written apart from the C) finds in
+    # the bytes that reached the board is among the decoded ones: after a frame fails its CRC both parse
+    # again from the byte after that frame's start, so neither a corrupted length nor a chain of false
+    # start bytes can swallow an intact frame. Not "every frame that arrived unaltered": a byte dropped
+    # from a frame's CRC can leave it complete with the next frame's start byte (a frame ending in fd fd
+    # lost one fd), and then no parser sees that next frame. (The capture's last frame's worth of bytes
+    # is left out: a bad frame begun there had no bytes left to fail on before the run ended.)
     rx = b"".join(data for _, data in events)
     got = {line.time_usec for line in decoded}
-    must = set()
-    mav = mavlink.MAVLink(None)
-    for frame in frames:
-        msgs = mav.parse_buffer(frame) or []
-        p = rx.find(frame)
-        if msgs and msgs[0].get_type() == "ACTUATOR_OUTPUT_STATUS" and 0 <= p <= len(rx) - len(frame) - 280:
-            must.add(msgs[0].time_usec)
+    parser = MavlinkCodec(0, 0, monitor=True)
+    must = {m.time_usec for m in parser.feed(rx[:-280])
+            if type(m).id == mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS}
+    assert parser.counters.crc_errors > 0
     assert len(must) > 0.5 * len(sent)
     assert must <= got, sorted(must - got)[:5]
     assert len(got) > 0.8 * len(sent)
