@@ -163,9 +163,8 @@ class Companion:
         self.last_sample_s = now_s
         self.period_ms = max(1, round(controller.dt * 1000))
         self.pre_arm_last: NavSample | None = None
-        self.disarm_deadline = 0.0
+        self.disarm_began_s = 0.0
         self.disarm_resend_s = 0.0
-        self.disarm_limit_s = 0.0
         self._clock_offset_ms: float | None = None  # least (arrival - stamp) seen, rising slowly
         self._offset_at_s = now_s
         self.autopilot = autopilot
@@ -208,9 +207,8 @@ class Companion:
             return
         if self.state in (FlightState.FLYING, FlightState.ARMING):
             self.outbox.append(self.codec.command_long_arm(False, *BOARD))
-            self.disarm_deadline = now_s + DISARM_WAIT_S
+            self.disarm_began_s = now_s
             self.disarm_resend_s = now_s + DISARM_RESEND_S
-            self.disarm_limit_s = now_s + DISARM_WAIT_HEARD_S
         self._go(FlightEvent.STOP)
 
     def fail(self, now_s: float, reason: str) -> None:
@@ -473,17 +471,16 @@ class Companion:
                 return now_s
             return min(self.next_hb_s, self.last_nav_s + limit)
         if self.state is FlightState.DISARMING:
-            if now_s >= self.disarm_deadline and now_s - self.last_sample_s < BOARD_HEARD_S \
-                    and now_s < self.disarm_limit_s:
-                self.disarm_deadline = min(self.disarm_limit_s, now_s + DISARM_RESEND_S)
-            if now_s >= self.disarm_deadline:
+            waited = now_s - self.disarm_began_s
+            heard = now_s - self.last_sample_s < BOARD_HEARD_S
+            if waited >= DISARM_WAIT_HEARD_S or (waited >= DISARM_WAIT_S and not heard):
                 self._event(now_s, "disarm", "no confirmation from the board: ending (its watchdog stops the motors)")
                 self._go(FlightEvent.DISARMED)
                 return now_s
             if now_s >= self.disarm_resend_s:
                 self.outbox.append(self.codec.command_long_arm(False, *BOARD))
                 self.disarm_resend_s = now_s + DISARM_RESEND_S
-            return min(self.next_hb_s, self.disarm_deadline, self.disarm_resend_s)
+            return min(self.next_hb_s, self.disarm_began_s + DISARM_WAIT_S, self.disarm_resend_s)
         if self.state is FlightState.ARMING:
             return min(self.next_hb_s, self.next_arm_s)
         return self.next_hb_s
