@@ -80,6 +80,7 @@ class PeriodKernel:
         self._m = np.zeros((substeps, 3, 1))
         self._const = np.array(constants, dtype=np.float64).reshape(-1, 1)
         self._dt = dt_s
+        self._external_set = False  # _f/_m hold a pulse's values (else zeros)
         # Load (or compile) the machine code now: the first call costs 0.1-3 s, which a real-time board
         # must not spend at its first period after the arm.
         self._x0[:, 0] = 0.0
@@ -96,5 +97,10 @@ class PeriodKernel:
             for k, (fk, mk) in enumerate(external):
                 f[k, :, 0] = fk
                 m[k, :, 0] = mk
+            self._external_set = True
+        elif self._external_set:
+            self._f[:] = 0.0
+            self._m[:] = 0.0
+            self._external_set = False
         advance(self._x0, self._cmd, self._f, self._m, self._const, self._dt, self._out)
         return self._out[:, 0].tolist()

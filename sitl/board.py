@@ -191,8 +191,9 @@ class BoardCore:
         self._send(self.pending)
         self.stats.samples_sent += 1
         if self.world.tick % self.rpm_every == 0:
-            for i, omega in enumerate(self.world.rotor_rad_s):
-                self._send(self.codec.raw_rpm(i, omega * _RAD_S_TO_RPM))
+            # The four in one datagram, after the sample's: the peer reads them while the answer is on its way.
+            rpm = self.codec.raw_rpm
+            self._send(b"".join([rpm(i, omega * _RAD_S_TO_RPM) for i, omega in enumerate(self.world.rotor_rad_s)]))
 
     def _record_truth(self, now_s: float) -> None:
         w = self.world

@@ -40,6 +40,9 @@ def initial_state(vehicle: Vehicle, scenario: Scenario) -> PlantState:
                       (om, om, om, om), (0.0, 0.0, 0.0, 0.0))
 
 
+_NO_EXTERNAL = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
 class World:
     def __init__(self, vehicle: Vehicle, scenario: Scenario, boot_ms: int = 0, nav_rng=None):
         self.plant = Plant(vehicle)
@@ -92,19 +95,25 @@ class World:
     def on_ground(self) -> bool:
         return self.contact is not None and self.contact.on_ground(self._x)
 
+    def _pulse_live(self, t0: float) -> bool:
+        """Whether a pulse may act during the period from ``t0`` (a superset: ``_external`` decides exactly)."""
+        t1 = t0 + self.substeps * self.dt_phys
+        return any(p0 <= t1 and p1 > t0 for _, _, p0, p1 in self.pulses)
+
     def advance(self, omega_cmd_rad_s) -> None:
         x, contact, dt = self._x, self.contact, self.dt_phys
+        t0 = self.t_s
+        # Most periods have no pulse: their external force and moment are zeros, added as zeros.
+        live = bool(self.pulses) and self._pulse_live(t0)
         if self._kernel is not None:  # in the air, compiled: the same doubles as the loop below
-            t0 = self.t_s
-            external = [self._external(t0 + k * dt) for k in range(self.substeps)] if self.pulses else None
+            external = [self._external(t0 + k * dt) for k in range(self.substeps)] if live else None
             self._x = self._kernel.advance(x, omega_cmd_rad_s, external)
             self.tick += 1
             self.sensor.record(self.state)
             return
         step = self.plant.step_array if contact is None else contact.step_array
-        t0 = self.t_s
         for k in range(self.substeps):
-            f, m = self._external(t0 + k * dt) if self.pulses else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            f, m = self._external(t0 + k * dt) if live else _NO_EXTERNAL
             x = step(x, omega_cmd_rad_s, dt, f, m)
             if contact is not None and contact.events:
                 self.contact_events.extend(WorldContact(t0 + k * dt + e.dt_s, e) for e in contact.events)
@@ -117,4 +126,5 @@ class World:
         return NavSample(self.time_boot_ms, pos, vel, q, w)
 
     def finite(self) -> bool:
-        return all(math.isfinite(v) for v in self._x)
+        # One sum instead of 21 tests: inf or nan anywhere makes it inf or nan (inf - inf is nan).
+        return math.isfinite(sum(self._x))

@@ -64,6 +64,13 @@ class Differentiator:
             return self._x2
         p00, p01, p10, p11, g00, g01, g10, g11 = self._c
         x1, x2, up = self._x1, self._x2, self._u
+        if periods == 1:  # every step but those after a lost sample: the loop below, unrolled for k = 1
+            for i in range(self.n):
+                a, b, u0, u1 = x1[i], x2[i], up[i], u[i]
+                x1[i] = p00 * a + p01 * b + g00 * u0 + g10 * u1
+                x2[i] = p10 * a + p11 * b + g01 * u0 + g11 * u1
+                up[i] = u1
+            return x2
         for i in range(self.n):
             a, b, u0, u_end = x1[i], x2[i], up[i], u[i]
             for k in range(1, periods + 1):

@@ -110,9 +110,11 @@ class MotorAllocation:
             mx, my = mx * (lim / big), my * (lim / big)
         if abs(mz) > lim:
             mz = math.copysign(lim, mz)
-        rp = [_SX[i] * mx + _SY[i] * my for i in range(4)]
-        yaw = [_SZ[i] * mz for i in range(4)]
-        full = [wt + rp[i] + yaw[i] for i in range(4)]
+        # Written out motor by motor: three comprehensions cost more than the arithmetic in them.
+        sx, sy, sz = _SX, _SY, _SZ
+        rp = [sx[0] * mx + sy[0] * my, sx[1] * mx + sy[1] * my, sx[2] * mx + sy[2] * my, sx[3] * mx + sy[3] * my]
+        yaw = [sz[0] * mz, sz[1] * mz, sz[2] * mz, sz[3] * mz]
+        full = [wt + rp[0] + yaw[0], wt + rp[1] + yaw[1], wt + rp[2] + yaw[2], wt + rp[3] + yaw[3]]
         if min(full) < 0.0 or max(full) > w_max:
             full = self._desaturate(rp, yaw, mz, wt)
         out = self.omega

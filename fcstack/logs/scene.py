@@ -130,11 +130,11 @@ class FoxgloveScene:
         self._next_segment_ns = 0
         self._next_full_ns = 0
         self._yaw = 0.0
-        self._quiet_until = 0  # no message is due before this log time
+        self.quiet_until_ns = 0  # no message is due before this log time (but an event's)
 
     def feed(self, topic: str, log_ns: int, record) -> list[tuple[str, int, bytes]]:
         out: list[tuple[str, int, bytes]] = []
-        if log_ns < self._quiet_until and topic != "/events":
+        if log_ns < self.quiet_until_ns and topic != "/events":
             return out  # nothing due yet: the common case at 250 Hz, kept cheap
         if topic in ("/nav", "/truth"):
             pos, q = _get(record, "pos_ned_m"), _get(record, "q_body_to_ned")
@@ -157,7 +157,7 @@ class FoxgloveScene:
             return out
         if log_ns >= self._next_segment_ns:
             self._scene(out, log_ns)
-        self._quiet_until = min(self._next_pose["vehicle"], self._next_pose["reference"], self.flown.next_point_ns,
+        self.quiet_until_ns = min(self._next_pose["vehicle"], self._next_pose["reference"], self.flown.next_point_ns,
                                 self.reference.next_point_ns, self._next_segment_ns)
         return out
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import struct
 import threading
 import time
 from collections import deque
@@ -64,6 +65,8 @@ _IDLE_GRACE_S = 0.2  # the writer thread takes over when the loop has offered no
 _IDLE_BACKLOG = 20_000  # ... or when this many messages wait (a loop that is idle too rarely)
 _U64 = 1 << 64
 _U32 = 1 << 32
+_RPM_KEYS = frozenset(("index", "rpm", "omega_rad_s"))
+_RPM_ROW = struct.Struct("<Iff")  # MotorRpm's fixed32 index and float speeds
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,6 +148,7 @@ class FlightLogWriter:
         self._rpm_id = codes[RPM_TOPIC]
         self._rpm_encoder = Encoder(RPM_MESSAGE)
         self._rpms: list[tuple[int, int, float, float]] = []  # (log time ns, index, rpm, omega): one round
+        self._rpm_unknown: set[str] = set()  # keys of /motor_rpm readings not in the schema, reported
         self._events_id = codes["/events"]
         self._kinds = frozenset(EVENT_KINDS)
         self._queue: deque = deque()
@@ -407,6 +411,9 @@ class FlightLogWriter:
             if cid == self._events_id and type(obj) is tuple:
                 kind, text, fields = obj
                 obj = {"kind": kind, "text": text, "fields": fields}
+            if cid == self._rpm_id:
+                self._batch_rpm(log_time_ns, obj)
+                return
             encoder = self._encoders.get(cid)
             count = 1
             if encoder is not None:
@@ -414,10 +421,7 @@ class FlightLogWriter:
                 if encoder.unknown:
                     self._report_unknown(cid, encoder, when)
                 if cid == self._step_id:
-                    count = sum(part is not None for part in obj)  # readers see each part as a record
-                elif cid == self._rpm_id:
-                    self._batch_rpm(log_time_ns, obj)
-                    return
+                    count = len(obj) - obj.count(None)  # readers see each part as a record
             elif cid in self._json:
                 data = to_json_bytes(obj, self._float_digits)
             else:
@@ -435,7 +439,7 @@ class FlightLogWriter:
             return
         self._put(cid, log_time_ns, data, count)
         topic = self._scene_of.get(cid)
-        if topic == STEP_TOPIC:
+        if topic == STEP_TOPIC and log_time_ns >= self._scene.quiet_until_ns:  # at 25 Hz, of 250 steps a second
             if obj[0] is not None:
                 self._add_scene("/nav", log_time_ns, obj[0])
             if obj[1] is not None:
@@ -495,10 +499,22 @@ class FlightLogWriter:
     def _batch_rpm(self, log_time_ns: int, reading) -> None:
         """A measured speed (already checked by the ``MotorRpm`` encoder) waits for its round: a
         ``MotorRpms`` message is written with every ``MOTOR_COUNT`` readings and before every flush."""
-        values = tuple(reading.get(k) if isinstance(reading, dict) else getattr(reading, k, None)
-                       for k in ("index", "rpm", "omega_rad_s"))
+        if isinstance(reading, dict):
+            values = (reading.get("index"), reading.get("rpm"), reading.get("omega_rad_s"))
+            unknown = reading.keys() - _RPM_KEYS - self._rpm_unknown
+            if unknown:  # reported once, as the encoders do
+                self._rpm_unknown |= unknown
+                single = self._encoders[self._rpm_id]
+                single.unknown.update(unknown)
+                self._report_unknown(self._rpm_id, single, log_time_ns)
+        else:
+            values = (getattr(reading, "index", None), getattr(reading, "rpm", None), getattr(reading, "omega_rad_s", None))
         if None in values:
             raise ValueError("a measured speed needs its index, rpm and omega_rad_s")
+        try:  # what packing the round would refuse (a type, a range) is refused here, alone
+            _RPM_ROW.pack(*values)
+        except struct.error as exc:
+            raise ValueError(f"a measured speed: {exc}") from None
         if self._rpms and not 0 <= log_time_ns - self._rpms[0][0] < _U32:
             self._put_rpms()  # offsets are fixed32 from the round's first reading
         self._rpms.append((log_time_ns, *values))

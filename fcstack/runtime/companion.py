@@ -158,6 +158,9 @@ class Companion:
         self.last_answer_ms = -1
         self.answered = False  # set when receive() answered a sample: the loop measures latency on it
         self._step_record: tuple | None = None  # the last step, for the tap once its answer is out
+        # A scripted reference is a function of time alone: the next period's is worked out while the
+        # board takes its turn, (stamp ms, reference), so the next sample's step does not wait for it.
+        self._ref_ahead: tuple | None = None
         self.board_seen = False
         self.arm_start_s = now_s
         self.last_sample_s = now_s
@@ -232,6 +235,12 @@ class Companion:
         if record is not None:
             self._step_record = None
             self.tap.step(*record)
+            ap = self.autopilot
+            if self.t0_ms is not None and (ap is None or ap.mode is Mode.SCRIPTED):
+                ms = record[1].time_boot_ms + self.period_ms
+                t = (ms - self.t0_ms) / 1000.0
+                if t <= self.duration_s + 1e-9:
+                    self._ref_ahead = (ms, (self.reference if ap is None else ap.scripted)(t))
 
     def receive(self, data: bytes, now_s: float) -> None:
         self.answered = False
@@ -372,7 +381,9 @@ class Companion:
             if t > self.duration_s + 1e-9:
                 self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
                 return
-            ref = self.reference(t)
+            ref = self._reference_ahead(s.time_boot_ms)
+            if ref is None:
+                ref = self.reference(t)
         else:
             if ap.pending_gains is not None:
                 self._apply_gains(s.time_boot_ms, now_s, False)
@@ -385,7 +396,7 @@ class Companion:
                     self._autopilot_events(ap, now_s)
                 self._begin_disarm(now_s, 0, "disarmed by the autopilot")
                 return
-            ref = ap.reference(s, t, now_s)
+            ref = ap.reference(s, t, now_s, self._reference_ahead(s.time_boot_ms))
             if ap.events:
                 self._autopilot_events(ap, now_s)
             if ap.mode is Mode.GROUND:  # armed on the ground: rotors idle until the takeoff, no controller step
@@ -412,6 +423,11 @@ class Companion:
             if ap is not None:
                 ap.scripted_done(now_s)
             self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
+
+    def _reference_ahead(self, stamp_ms: int) -> Reference | None:
+        """The scripted reference worked out ahead for this stamp, if it was (see ``after_send``)."""
+        ahead = self._ref_ahead
+        return ahead[1] if ahead is not None and ahead[0] == stamp_ms else None
 
     def _send(self, stamp_ms: int, cmd) -> None:
         out = self.codec.actuator_output_status(stamp_ms, cmd)

@@ -93,6 +93,8 @@ class UdpTransport(Transport):
                 else:
                     data, addr = sock.recvfrom(RECV_SIZE)
             except BlockingIOError:
+                if timeout_s == 0.0:  # a poll (the lockstep spin): the socket was just found empty
+                    return b""
                 if not wait_readable(self._poller, timeout_s, deadline, self._wait_fd):
                     return b""
                 continue

@@ -152,11 +152,12 @@ class Autopilot:
 
     # --- the reference, once per control step -------------------------------------------------------
 
-    def reference(self, nav: NavSample, t_s: float, now_s: float) -> Reference:
+    def reference(self, nav: NavSample, t_s: float, now_s: float, scripted_ref: Reference | None = None) -> Reference:
+        """``scripted_ref``: ``scripted(t_s)`` when the caller has it already (worked out ahead)."""
         self.nav, self.nav_s, self.t_s = nav, now_s, t_s
         mode = self.mode
         if mode is Mode.SCRIPTED:
-            ref = self.ref = self.scripted(t_s)
+            ref = self.ref = scripted_ref if scripted_ref is not None else self.scripted(t_s)
             return ref
         if mode is not Mode.GROUND:
             self._failsafes(nav, t_s, now_s)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from runtime_rig import Rig
 
+from fcstack.app.fly import DEFAULT_ORIGIN_TEXT, make_autopilot, origin_from_text
+from fcstack.config import load_gains
 from fcstack.runtime.loop import run
+from fcstack.trajectory import make_reference
 
 
 class StepTap:
@@ -80,3 +83,60 @@ def test_the_loop_calls_after_send_once_the_answer_is_sent():
     run(_Transport(log, [b"a", b"b"]), _Machine(log, 2))
     assert log[:4] == [("send", b"answer to a"), ("after_send",), ("send", b"answer to b"), ("after_send",)]
     assert log[4:] == [("after_send",)]  # and once more at the end (nothing left to record then)
+
+
+class RefTap(StepTap):
+    def step(self, now_s, sample, ref, t_s, cmd) -> None:
+        self.steps.append((sample.time_boot_ms, t_s, ref))
+
+
+def test_the_next_reference_is_worked_out_after_the_send_and_a_lost_sample_gets_its_own():
+    """A scripted reference is a function of time: the next period's is computed while the board takes
+    its turn. Every step still flies the reference of its own time, also right after a lost sample."""
+    dropped = []
+
+    def lose_every_seventh(d, rig):
+        if rig.sample_stamp(d) is not None and len(rig.sample_stamps) % 7 == 0:
+            dropped.append(rig.sample_stamp(d))
+            return ()
+        return (d,)
+
+    rig = Rig(lockstep=False, scenario="case-b", duration_s=1.0, to_companion=lose_every_seventh)
+    exact = make_reference(rig.scenario.trajectory)
+    asked = []
+
+    def reference(t):
+        asked.append(t)
+        return exact(t)
+
+    rig.comp.reference = reference
+    tap = rig.comp.tap = RefTap(rig)
+    rig.run()
+    rig.comp.after_send()
+    assert len(dropped) > 20 and len(tap.steps) > 200
+    for _, t_s, ref in tap.steps:
+        assert ref == exact(t_s)
+    t0 = tap.steps[0][0]
+    lost_t = {(s - t0) / 1000.0 for s in dropped}
+    assert lost_t & set(asked)  # references worked out ahead for samples that never came
+    assert len(asked) <= len(tap.steps) + len(dropped) + 1  # and otherwise once a step
+
+
+def test_a_scripted_autopilot_flight_also_flies_each_step_on_the_reference_of_its_own_time():
+    rig = Rig(lockstep=True, scenario="case-b", duration_s=0.6)
+    exact = make_reference(rig.scenario.trajectory)
+    asked = []
+
+    def scripted(t):
+        asked.append(t)
+        return exact(t)
+
+    rig.comp.autopilot = make_autopilot(rig.vehicle, load_gains(), rig.scenario.control_hz,
+                                        origin_from_text(DEFAULT_ORIGIN_TEXT), scripted, 0.6)
+    tap = rig.comp.tap = RefTap(rig)
+    rig.run()
+    rig.comp.after_send()
+    assert len(tap.steps) == 151
+    for _, t_s, ref in tap.steps:
+        assert ref == exact(t_s)
+    assert len(asked) == len(tap.steps)  # once a step: worked out ahead, never twice
