@@ -29,8 +29,11 @@ STREAM_MESSAGES = (MsgId.ATTITUDE_QUATERNION, MsgId.LOCAL_POSITION_NED, MsgId.AC
 _CRC_EXTRA = {int(m): bytes((mavlink.mavlink_map[m].crc_extra,)) for m in STREAM_MESSAGES}
 
 
-def stream_frames(data: bytes) -> int:
-    """How many frames ``data`` holds if it is only whole, intact MAVLink 2 frames of the stream; else 0."""
+def stream_frames(data: bytes, check_crc: bool = True) -> int:
+    """How many frames ``data`` holds if it is only whole, intact MAVLink 2 frames of the stream; else 0.
+
+    ``check_crc=False`` for bytes this process framed itself (what it sent): whole frames, but not
+    checked for damage they cannot have."""
     i, n, end = 0, 0, len(data)
     while i < end:
         if data[i] != MAVLINK2_STX or i + MAVLINK2_HEADER_BYTES > end:
@@ -40,7 +43,8 @@ def stream_frames(data: bytes) -> int:
             return 0
         crc_at = i + MAVLINK2_HEADER_BYTES + data[i + 1]
         stop = crc_at + MAVLINK2_CRC_BYTES + (MAVLINK2_SIGNATURE_BYTES if data[i + 2] & MAVLINK_IFLAG_SIGNED else 0)
-        if stop > end or mcrf4xx(extra, mcrf4xx(data[i + 1:crc_at], 0xFFFF)) != data[crc_at] | data[crc_at + 1] << 8:
+        if stop > end or (check_crc and mcrf4xx(extra, mcrf4xx(data[i + 1:crc_at], 0xFFFF))
+                          != data[crc_at] | data[crc_at + 1] << 8):
             return 0
         i, n = stop, n + 1
     return n

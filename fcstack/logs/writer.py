@@ -144,7 +144,6 @@ class FlightLogWriter:
         self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
         self._raw_stream = bool(raw_stream)
         self._omitted = {d: 0 for d in self._raw_codes}  # stream frames left out, per direction
-        self._direction_of = {c: d for d, c in self._raw_codes.items()}
         self._rpm_id = codes[RPM_TOPIC]
         self._rpm_encoder = Encoder(RPM_MESSAGE)
         self._rpms: list[tuple[int, int, float, float]] = []  # (log time ns, index, rpm, omega): one round
@@ -232,13 +231,20 @@ class FlightLogWriter:
             self._dropped[cid] += 1
 
     def write_raw(self, direction: str, log_time_ns: int, data: bytes) -> None:
-        """Enqueue raw MAVLink bytes, ``direction`` "rx" (received) or "tx" (sent)."""
+        """Enqueue raw MAVLink bytes, ``direction`` "rx" (received) or "tx" (sent). Without ``raw_stream``
+        a datagram of the 250 Hz stream alone is counted instead (a CRC check per frame, about 1 us)."""
         try:
             cid = self._raw_codes[direction]
         except KeyError:
             raise self._rejected(f"raw direction must be 'rx' or 'tx', not {direction!r}") from None
         if type(data) is not bytes:
             data = bytes(data)  # a reused receive buffer would change under the writer thread
+        if not self._raw_stream:
+            # Counted here rather than queued: the stream is most datagrams, each a piece of idle work.
+            n = stream_frames(data, check_crc=direction == "rx")  # what was sent was framed here
+            if n:
+                self._omitted[direction] += n
+                return
         q = self._queue
         if len(q) < self._limit:
             q.append((cid, log_time_ns, data))
@@ -472,13 +478,8 @@ class FlightLogWriter:
         self._last_time_ns = max(self._last_time_ns, log_time_ns)
 
     def _batch(self, cid: int, log_time_ns: int, data: bytes) -> None:
-        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush; the
-        stream's frames are only counted unless ``raw_stream``."""
-        if not self._raw_stream:
-            n = stream_frames(data)
-            if n:
-                self._omitted[self._direction_of[cid]] += n
-                return
+        """Raw bytes wait for a batch (``MavlinkBatch``), written when full and before every flush (the
+        stream's frames, unless ``raw_stream``, were only counted by ``write_raw``)."""
         frames = self._batches[cid]
         frames.append((log_time_ns, data))
         if len(frames) >= RAW_BATCH:

@@ -127,12 +127,22 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
     send = transport.send
     after_send = machine.after_send
 
-    def flush(now: float) -> None:
-        for data in out:
-            send(data)
+    def flush(now: float, rx: bytes | None = None) -> float:
+        """Send the outbox, then hand what went (after ``rx``, the datagram it answers) to the raw tap, so
+        the log's work comes after the answer is out. Returns when the last datagram had gone."""
+        sent = 0
+        try:
+            for data in out:
+                send(data)
+                sent += 1
+            return clock()
+        finally:
             if raw_tap is not None:
-                raw_tap("tx", now, data)
-        out.clear()
+                if rx is not None:
+                    raw_tap("rx", now, rx)
+                for i in range(sent):
+                    raw_tap("tx", now, out[i])
+            del out[:sent]
 
     def follow_peer() -> bool:
         (transport.bind_sender if machine.peer_ok else transport.release_peer)()
@@ -173,16 +183,20 @@ def run(transport: Transport, machine: Machine, clock=time.monotonic, raw_tap=No
             hold()
             try:
                 t_in = clock()
-                if raw_tap is not None:
-                    raw_tap("rx", t_in, data)
-                machine.receive(data, t_in)
-                if machine.peer_ok is not bound:
-                    # Bound to the sender of the datagram that completed the handshake, before any answer.
-                    bound = follow_peer()
-                if out:
-                    flush(t_in)
-                    if machine.answered:
-                        stats.answered(t_in, clock() - t_in)
+                tapped = False
+                try:
+                    machine.receive(data, t_in)
+                    if machine.peer_ok is not bound:
+                        # Bound to the sender of the datagram that completed the handshake, before any answer.
+                        bound = follow_peer()
+                    if out:
+                        tapped = True
+                        t_sent = flush(t_in, data)
+                        if machine.answered:
+                            stats.answered(t_in, t_sent - t_in)
+                finally:
+                    if not tapped and raw_tap is not None:  # also a datagram the machine failed on
+                        raw_tap("rx", t_in, data)
                 after_send()
             finally:
                 release()

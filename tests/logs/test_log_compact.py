@@ -39,6 +39,9 @@ def test_only_whole_intact_stream_frames_count_as_stream():
     stream, other = _datagrams()
     assert [stream_frames(d) for d in stream] == [2, 1, 1, 1]
     assert [stream_frames(d) for d in other] == [0] * len(other)
+    # What this process framed itself is whole by construction: only the CRC goes unchecked.
+    assert [stream_frames(d, check_crc=False) for d in stream] == [2, 1, 1, 1]
+    assert [stream_frames(d, check_crc=False) for d in other] == [0, 0, 2, 0, 0, 0]
 
 
 @pytest.mark.parametrize("keep", [False, True], ids=["default", "log-raw"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from runtime_rig import Rig
 
 from fcstack.app.fly import DEFAULT_ORIGIN_TEXT, make_autopilot, origin_from_text
@@ -83,6 +84,25 @@ def test_the_loop_calls_after_send_once_the_answer_is_sent():
     run(_Transport(log, [b"a", b"b"]), _Machine(log, 2))
     assert log[:4] == [("send", b"answer to a"), ("after_send",), ("send", b"answer to b"), ("after_send",)]
     assert log[4:] == [("after_send",)]  # and once more at the end (nothing left to record then)
+
+
+def test_the_raw_tap_hears_a_datagram_and_its_answer_once_the_answer_is_sent():
+    log = []
+    run(_Transport(log, [b"a", b"b"]), _Machine(log, 2), raw_tap=lambda d, now, data: log.append((d, data)))
+    assert log[:8] == [("send", b"answer to a"), ("rx", b"a"), ("tx", b"answer to a"), ("after_send",),
+                       ("send", b"answer to b"), ("rx", b"b"), ("tx", b"answer to b"), ("after_send",)]
+
+
+class _Failing(_Machine):
+    def receive(self, data, now_s):
+        raise RuntimeError("internal error")
+
+
+def test_a_datagram_the_machine_fails_on_is_still_tapped():
+    log = []
+    with pytest.raises(RuntimeError):
+        run(_Transport(log, [b"bad"]), _Failing(log, 1), raw_tap=lambda d, now, data: log.append((d, data)))
+    assert ("rx", b"bad") in log
 
 
 class RefTap(StepTap):
