@@ -54,6 +54,10 @@ DISARM_WAIT_S = NAV_WATCHDOG_S
 DISARM_RESEND_S = NAV_WATCHDOG_S / 2
 BOARD_HEARD_S = 1.5 * NAV_WATCHDOG_S
 DISARM_WAIT_HEARD_S = 1.0
+# Lockstep, the flight's last command sent: the disarm waits until the board's next sample shows that
+# command applied (a lost one is asked for again by the board's 0.1 s re-send, and answered), at most
+# five of those re-sends; then it goes anyway. A disarm sent at once would overtake a lost last command.
+FINAL_CONFIRM_S = 0.5
 EVENTS_KEPT = 200  # every record is bounded: the newest kept, the rest counted
 STATUSTEXT_KEPT = 20
 # The board's clock against ours: the least-delayed sample gives the offset; the estimate may rise this fast
@@ -168,6 +172,7 @@ class Companion:
         self.pre_arm_last: NavSample | None = None
         self.disarm_began_s = 0.0
         self.disarm_resend_s = 0.0
+        self._final_ms: int | None = None  # lockstep: the last command's stamp, until the board shows it applied
         self._clock_offset_ms: float | None = None  # least (arrival - stamp) seen, rising slowly
         self._offset_at_s = now_s
         self.autopilot = autopilot
@@ -198,7 +203,9 @@ class Companion:
     def _heartbeat(self) -> bytes:
         return self.codec.heartbeat(COMPANION_MAV_TYPE, COMPANION_AUTOPILOT)
 
-    def _begin_disarm(self, now_s: float, exit_code: int, reason: str) -> None:
+    def _begin_disarm(self, now_s: float, exit_code: int, reason: str, after_last_command: bool = False) -> None:
+        """``after_last_command``: the flight is complete and its last command was just sent; in lockstep
+        the disarm then waits for that command to be applied (``FINAL_CONFIRM_S``)."""
         if self.state in (FlightState.DISARMING, FlightState.DONE):
             return
         self.exit_code, self.reason = exit_code, reason
@@ -208,11 +215,29 @@ class Companion:
         if self.state is FlightState.IDLE:
             self._go(FlightEvent.STOP)
             return
-        if self.state in (FlightState.FLYING, FlightState.ARMING):
-            self.outbox.append(self.codec.command_long_arm(False, *BOARD))
+        if after_last_command and self.lockstep and self.state is FlightState.FLYING:
+            self._final_ms = self.last_answer_ms
             self.disarm_began_s = now_s
-            self.disarm_resend_s = now_s + DISARM_RESEND_S
+        elif self.state in (FlightState.FLYING, FlightState.ARMING):
+            self._send_disarm(now_s)
         self._go(FlightEvent.STOP)
+
+    def _send_disarm(self, now_s: float) -> None:
+        self._final_ms = None
+        self.outbox.append(self.codec.command_long_arm(False, *BOARD))
+        self.disarm_began_s = now_s
+        self.disarm_resend_s = now_s + DISARM_RESEND_S
+
+    def _confirm_last_command(self, s: NavSample | Repeat, now_s: float) -> None:
+        """Disarming in lockstep before the last command is known applied: a re-send of the last sample
+        is answered again; the next sample shows the command applied, and the disarm goes."""
+        if isinstance(s, Repeat):
+            if s.time_boot_ms == self._final_ms and self.last_answer:
+                self.outbox.append(self.last_answer)
+                self.stats.repeats_answered += 1
+                self.answered = True
+        elif s.time_boot_ms > self._final_ms:
+            self._send_disarm(now_s)
 
     def fail(self, now_s: float, reason: str) -> None:
         """End at once with a failure (nothing more can be sent: no board, or the link is gone)."""
@@ -223,6 +248,8 @@ class Companion:
     def abort(self, now_s: float, reason: str) -> None:
         """Stop from outside (a signal, a closed link): disarm if armed, exit non-zero. An operator's session
         stopped while idle (disarmed, between flights) ends normally."""
+        if self._final_ms is not None and self.state is FlightState.DISARMING:
+            self._send_disarm(now_s)  # no more waiting for the last command to show as applied
         self._begin_disarm(now_s, 0 if self.state is FlightState.IDLE else 1, reason)
 
     # --- inputs -------------------------------------------------------------------------------------
@@ -349,6 +376,9 @@ class Companion:
 
     def _on_sample(self, s: NavSample | Repeat, now_s: float) -> None:
         ap = self.autopilot
+        if self._final_ms is not None and self.state is FlightState.DISARMING:
+            self._confirm_last_command(s, now_s)
+            return
         if self.state is not FlightState.FLYING:
             self.stats.pre_arm_samples += 1
             if isinstance(s, NavSample):
@@ -422,7 +452,7 @@ class Companion:
         if t >= self.duration_s - 1e-9 and (ap is None or ap.mode is Mode.SCRIPTED):
             if ap is not None:
                 ap.scripted_done(now_s)
-            self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete")
+            self._begin_disarm(now_s, 0, f"flight of {self.duration_s:g} s complete", after_last_command=True)
 
     def _reference_ahead(self, stamp_ms: int) -> Reference | None:
         """The scripted reference worked out ahead for this stamp, if it was (see ``after_send``)."""
@@ -488,6 +518,11 @@ class Companion:
             return min(self.next_hb_s, self.last_nav_s + limit)
         if self.state is FlightState.DISARMING:
             waited = now_s - self.disarm_began_s
+            if self._final_ms is not None:
+                if waited < FINAL_CONFIRM_S:
+                    return min(self.next_hb_s, self.disarm_began_s + FINAL_CONFIRM_S)
+                self._send_disarm(now_s)  # the last command never showed as applied: disarm anyway
+                return now_s
             heard = now_s - self.last_sample_s < BOARD_HEARD_S
             if waited >= DISARM_WAIT_HEARD_S or (waited >= DISARM_WAIT_S and not heard):
                 self._event(now_s, "disarm", "no confirmation from the board: ending (its watchdog stops the motors)")

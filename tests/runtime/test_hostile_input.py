@@ -20,7 +20,7 @@ from fcstack.core.taps import AppliedCommands
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
-from fcstack.runtime.companion import Companion
+from fcstack.runtime.companion import FINAL_CONFIRM_S, Companion
 from fcstack.runtime.loop import run
 from fcstack.sim.run import run_scenario
 from fcstack.trajectory import make_reference
@@ -162,6 +162,45 @@ def test_lost_disarm_copies_are_sent_again_while_the_board_is_heard(lockstep, n_
     assert len(lost) == n_lost and lost[-1] - lost[0] >= (n_lost - 1) * 0.05 - 1e-9  # every half watchdog period
     assert s["ok"] and "complete" in s["reason"], s["reason"]
     assert [e for e in s["events"] if e["text"] == "disarmed"], s["events"]
+    assert b["reason"].startswith("disarmed by the companion"), b["reason"]
+
+
+def _drop_last_command(times: int):
+    """A ``to_board`` hook that loses the flight's last motor command (stamp t0 + duration) ``times`` times."""
+    lost = []
+
+    def hook(d, rig):
+        t0 = rig.comp.t0_ms
+        if t0 is not None and len(lost) < times and any(
+                m.id == mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS and m.time_usec // 1000 - t0 == 1000
+                for m in rig.messages(d)):
+            lost.append(rig.t)
+            return []
+        return [d]
+    return hook, lost
+
+
+def test_a_lost_last_command_is_sent_again_before_the_lockstep_disarm():
+    """Lockstep: the disarm right behind the last command would overtake it when that command is lost, and
+    the board would end one period short. The companion disarms once the board's next sample shows the
+    command applied, and answers the board's re-send of the last sample meanwhile."""
+    hook, lost = _drop_last_command(1)
+    rig = Rig(lockstep=True, duration_s=1.0, to_board=hook).run(until_s=5.0)
+    s, b = rig.comp.summary(), rig.board.summary()
+    assert len(lost) == 1 and s["ok"] and "complete" in s["reason"], s["reason"]
+    assert s["samples"] == 251 and b["commands_applied"] == 251  # t = 0 to 1 s inclusive, every one applied
+    assert s["repeats_answered"] >= 1
+    assert rig.disarm_sent_s - lost[0] >= 0.1  # after the board's 0.1 s re-send was answered
+    assert b["reason"].startswith("disarmed by the companion"), b["reason"]
+
+
+def test_the_lockstep_disarm_goes_anyway_when_the_last_command_never_shows_as_applied():
+    hook, lost = _drop_last_command(1000)
+    rig = Rig(lockstep=True, duration_s=1.0, to_board=hook).run(until_s=5.0)
+    s, b = rig.comp.summary(), rig.board.summary()
+    assert s["ok"] and "complete" in s["reason"], s["reason"]
+    assert b["commands_applied"] == 250 and len(lost) >= 3  # the re-sends were answered, and lost too
+    assert FINAL_CONFIRM_S - 1e-9 <= rig.disarm_sent_s - lost[0] <= FINAL_CONFIRM_S + 2 * PERIOD_S
     assert b["reason"].startswith("disarmed by the companion"), b["reason"]
 
 
