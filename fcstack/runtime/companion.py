@@ -319,6 +319,8 @@ class Companion:
                 self.exit_code, self.reason = 1, f"the board disarmed during the flight{said}"
                 self._go(FlightEvent.BOARD_DISARMED)
             elif self.state is FlightState.DISARMING:
+                if self._final_ms is not None:  # the board ended its run at the flight's end: disarm all the same
+                    self._send_disarm(now_s)
                 self._event(now_s, "disarm", "disarmed")
                 self._disarmed()
 
