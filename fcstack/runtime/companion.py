@@ -232,12 +232,18 @@ class Companion:
         """Disarming in lockstep before the last command is known applied: a re-send of the last sample
         is answered again; the next sample shows the command applied, and the disarm goes."""
         if isinstance(s, Repeat):
-            if s.time_boot_ms == self._final_ms and self.last_answer:
-                self.outbox.append(self.last_answer)
-                self.stats.repeats_answered += 1
-                self.answered = True
+            self._answer_again(s)
         elif s.time_boot_ms > self._final_ms:
             self._send_disarm(now_s)
+
+    def _answer_again(self, s: Repeat) -> bool:
+        """A re-send of the last answered sample (its answer was lost): the same answer again."""
+        if s.time_boot_ms != self.last_answer_ms or not self.last_answer:
+            return False
+        self.outbox.append(self.last_answer)
+        self.stats.repeats_answered += 1
+        self.answered = True
+        return True
 
     def fail(self, now_s: float, reason: str) -> None:
         """End at once with a failure (nothing more can be sent: no board, or the link is gone)."""
@@ -391,10 +397,7 @@ class Companion:
                         self._apply_gains(s.time_boot_ms, now_s, False)
             return
         if isinstance(s, Repeat):
-            if s.time_boot_ms == self.last_answer_ms and self.last_answer:
-                self.outbox.append(self.last_answer)
-                self.stats.repeats_answered += 1
-                self.answered = True
+            if self._answer_again(s):
                 return
             held = self.pre_arm_last
             if self.t0_ms is not None or held is None or held.time_boot_ms != s.time_boot_ms:
