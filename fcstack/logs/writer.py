@@ -35,7 +35,7 @@ from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.proto import RAW_BATCH, RPM_MESSAGE, Encoder, StepEncoder, mavlink_batch
+from fcstack.logs.proto import MESSAGES, RAW_BATCH, RPM_MESSAGE, Encoder, StepEncoder, mavlink_batch
 from fcstack.logs.scene import FoxgloveScene
 from fcstack.logs.schema import (
     CHANNELS,
@@ -65,7 +65,7 @@ _IDLE_GRACE_S = 0.2  # the writer thread takes over when the loop has offered no
 _IDLE_BACKLOG = 20_000  # ... or when this many messages wait (a loop that is idle too rarely)
 _U64 = 1 << 64
 _U32 = 1 << 32
-_RPM_KEYS = frozenset(("index", "rpm", "omega_rad_s"))
+_RPM_KEYS = frozenset(f.name for f in MESSAGES["MotorRpm"])  # index, rpm, omega_rad_s
 _RPM_ROW = struct.Struct("<Iff")  # MotorRpm's fixed32 index and float speeds
 
 
