@@ -134,8 +134,10 @@ def test_case_b_lockstep_through_the_pty(tmp_path):
     assert s["ok"], s["reason"]
     assert s["sim_time_s"] >= 100.0
     assert_tracks(s["truth"])
-    for counters in (s["link"], f.summary["link"]):
-        assert counters["crc_errors"] == 0 and counters["parse_errors"] == 0
+    for side, counters in (("board", s["link"]), ("fly", f.summary["link"])):
+        assert counters["crc_errors"] == 0 and counters["parse_errors"] == 0, (
+            f"{side} counted errors on a clean line: board link {s['link']}, fly link {f.summary['link']}, "
+            f"down {s['line_down']}, up {s['line_up']}, line {s['line']}")
     assert s["line_down"]["bits_flipped"] == 0 and s["line_up"]["bytes_dropped"] == 0
     print(f"\nlockstep Case B over the pty: {f.wall_s:.1f} s wall for 100 s simulated; "
           f"fly latency p50 {f.summary['latency_us']['p50']:.0f} us p99 {f.summary['latency_us']['p99']:.0f} us; "
