@@ -151,8 +151,8 @@ CHANNELS: tuple[ChannelSpec, ...] = (
     _proto(RAW_TOPICS["rx"], proto.MAVLINK_BATCH, "raw MAVLink 2 bytes received"),
     _proto(RAW_TOPICS["tx"], proto.MAVLINK_BATCH, "raw MAVLink 2 bytes sent"),
     _foxglove(scene.TOPIC_TF, scene.TOPICS[scene.TOPIC_TF], "frames world->ned, ned->base_link, ned->reference"),
-    _foxglove(scene.TOPIC_POSE, scene.TOPICS[scene.TOPIC_POSE], "vehicle pose in ned (50 Hz)"),
-    _foxglove(scene.TOPIC_REFERENCE_POSE, scene.TOPICS[scene.TOPIC_REFERENCE_POSE], "reference pose in ned (50 Hz)"),
+    _foxglove(scene.TOPIC_POSE, scene.TOPICS[scene.TOPIC_POSE], "vehicle pose in ned (25 Hz)"),
+    _foxglove(scene.TOPIC_REFERENCE_POSE, scene.TOPICS[scene.TOPIC_REFERENCE_POSE], "reference pose in ned (25 Hz)"),
     _foxglove(scene.TOPIC_SCENE, scene.TOPICS[scene.TOPIC_SCENE], "flown and reference paths, vehicle outline"),
     _foxglove(scene.TOPIC_LOG, scene.TOPICS[scene.TOPIC_LOG], "events and board STATUSTEXT"),
 )

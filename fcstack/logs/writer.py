@@ -52,6 +52,7 @@ from fcstack.logs.schema import (
     RPM_TOPIC,
     STEP_TOPIC,
 )
+from fcstack.logs.steprow import StepPacker, StepRow
 from fcstack.logs.stream import stream_frames
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
@@ -140,6 +141,7 @@ class FlightLogWriter:
         self._scene = FoxgloveScene() if foxglove else None
         self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events", STEP_TOPIC)} if foxglove else {}
         self._step_id = codes[STEP_TOPIC]
+        self._step_packer = StepPacker()
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
         self._raw_stream = bool(raw_stream)
@@ -219,7 +221,9 @@ class FlightLogWriter:
     # -- caller side: cheap, no encoding, never blocks ------------------------------------------
 
     def write(self, topic: str, log_time_ns: int, obj) -> None:
-        """Enqueue one message on a JSON topic (``/nav``, ``/control``, ...) or a raw topic (bytes)."""
+        """Enqueue one message: a mapping or dataclass on its topic; on ``/step`` a ``StepRow`` (the
+        loop's form: packed in one call) or a tuple of the four parts' mappings; on ``/motor_rpm`` also an
+        ``(index, rpm, omega_rad_s)`` tuple."""
         try:
             cid = self._codes[topic]
         except KeyError:
@@ -420,6 +424,16 @@ class FlightLogWriter:
             if cid == self._rpm_id:
                 self._batch_rpm(log_time_ns, obj)
                 return
+            if type(obj) is StepRow:  # the loop's steps: packed in one call, fed to the scene at 25 Hz
+                packer = self._step_packer
+                data = packer.encode(obj)
+                if packer.unknown:
+                    self._report_unknown(cid, packer, when)
+                self._put(cid, log_time_ns, data, 3 if obj.control is None else 4)
+                if self._scene is not None and log_time_ns >= self._scene.quiet_until_ns:
+                    self._add_scene("/nav", log_time_ns, obj.nav)
+                    self._add_scene("/reference", log_time_ns, obj.ref)
+                return
             encoder = self._encoders.get(cid)
             count = 1
             if encoder is not None:
@@ -499,8 +513,11 @@ class FlightLogWriter:
 
     def _batch_rpm(self, log_time_ns: int, reading) -> None:
         """A measured speed (already checked by the ``MotorRpm`` encoder) waits for its round: a
-        ``MotorRpms`` message is written with every ``MOTOR_COUNT`` readings and before every flush."""
-        if isinstance(reading, dict):
+        ``MotorRpms`` message is written with every ``MOTOR_COUNT`` readings and before every flush.
+        A reading is a mapping or object with ``index``, ``rpm`` and ``omega_rad_s``, or those three as a tuple."""
+        if type(reading) is tuple and len(reading) == 3:
+            values = reading
+        elif isinstance(reading, dict):
             values = (reading.get("index"), reading.get("rpm"), reading.get("omega_rad_s"))
             unknown = reading.keys() - _RPM_KEYS - self._rpm_unknown
             if unknown:  # reported once, as the encoders do

@@ -18,6 +18,7 @@ from fcstack.logs import (
     params_metadata,
 )
 from fcstack.logs.schema import CONTROL_PERIOD_MS
+from fcstack.logs.steprow import StepRow
 
 
 def open_log(path, kind: str, config: dict, attachments: dict, lockstep: bool, extra: dict | None = None,
@@ -71,14 +72,8 @@ class Recorder:
     def step(self, now_s: float, s: NavSample, ref: Reference, t: float, cmd) -> None:
         """One ``/step`` record: the sample, the reference, the controller's internals and the command
         (one message instead of four: a quarter of the MCAP records and index entries)."""
-        ns = self._t(now_s, s.time_boot_ms)
         stamp = s.time_boot_ms
-        nav = {"time_boot_ms": stamp, "pos_ned_m": s.pos_ned_m, "vel_ned_m_s": s.vel_ned_m_s,
-               "q_body_to_ned": s.q_body_to_ned, "omega_body_rad_s": s.omega_body_rad_s}
-        reference = {"time_boot_ms": stamp, "t_s": t, "pos_ned_m": ref.pos_ned_m, "vel_ned_m_s": ref.vel_ned_m_s,
-                     "yaw_rad": ref.yaw_rad, "euler_rad": ref.euler_rad, "thrust_n": ref.thrust_n,
-                     "acc_ned_m_s2": ref.acc_ned_m_s2, "jerk_ned_m_s3": ref.jerk_ned_m_s3,
-                     "yaw_rate_rad_s": ref.yaw_rate_rad_s}
+        ns = self._t(now_s, stamp)
         saturated = False
         tel = None
         ctrl = self.controller
@@ -90,8 +85,7 @@ class Recorder:
                 tel = ctrl.telemetry()
                 del tel["saturated"], tel["motor_cmd_rad_s"], tel["t_s"]  # on /motor_cmd and /reference already
                 tel["time_boot_ms"] = stamp
-        self.w.write("/step", ns, (nav, reference, tel,
-                                   {"time_boot_ms": stamp, "omega_rad_s": cmd, "saturated": saturated}))
+        self.w.write("/step", ns, StepRow(stamp, s, ref, t, tel, cmd, saturated))
 
     def gains(self, now_s: float, time_boot_ms: int, gains, changes: dict, reset: bool) -> None:
         """The gains in force from the step stamped ``time_boot_ms`` on, whole (``fcstack replay`` applies
@@ -100,8 +94,7 @@ class Recorder:
                                                 "reset": reset, "gains_toml": gains_toml(gains)})
 
     def rpm(self, now_s: float, index: int, rpm: float) -> None:
-        self.w.write("/motor_rpm", self._t(now_s), {"index": index, "rpm": rpm,
-                                                     "omega_rad_s": rpm * 3.141592653589793 / 30.0})
+        self.w.write("/motor_rpm", self._t(now_s), (index, rpm, rpm * 3.141592653589793 / 30.0))
 
     def truth(self, now_s: float, time_boot_ms: int, t_s: float, x: PlantState) -> None:
         """Board side: the true state at the start of each period."""
