@@ -162,6 +162,25 @@ def message_classes(schema_data: bytes) -> dict[str, type]:
 _NONE = type(None)
 
 
+def field_layout(number: int, kind: str, count: int) -> tuple[tuple[int, ...], str]:
+    """One field's constant bytes (its tag, and a packed field's one-byte length) and its ``struct``
+    format after them: ``count`` values of ``kind``, 0 for a scalar."""
+    _, code, wire = _KINDS[kind]
+    if not count:
+        tag = _varint(number << 3 | wire)
+        return tag, f"{len(tag)}B{code}"
+    size = struct.calcsize("<" + code) * count
+    if size >= 0x80:
+        raise ValueError(f"{count} values do not fit a one-byte length")
+    tag = (*_varint(number << 3 | 2), size)
+    return tag, f"{len(tag)}B{count}{code}"
+
+
+def length_delimited(number: int, size: int) -> tuple[int, ...]:
+    """The tag and length of a length-delimited field (a nested message) of ``size`` bytes."""
+    return (*_varint(number << 3 | 2), *_varint(size))
+
+
 class Encoder:
     """Packs a mapping (or an object with the schema's attributes) into one message's protobuf bytes.
 
@@ -239,23 +258,17 @@ class Encoder:
                 self.unknown.add(name)
                 continue
             number, f = known
-            _, code, wire = _KINDS[f.kind]
             count = len(obj[name]) if f.count == ANY else f.count
             if f.count == ANY and not count:
                 continue  # an empty repeated field is an absent one
-            if count:
-                size = struct.calcsize("<" + code) * count
-                if size >= 0x80:
-                    raise ValueError(f"{self.name}.{name}: {count} values do not fit a one-byte length")
-                tag = (*_varint(number << 3 | 2), size)
-                fmt.append(f"{len(tag)}B{count}{code}")
-                steps.append((tag, name, count))
-            else:
-                tag = _varint(number << 3 | wire)
-                fmt.append(f"{len(tag)}B{code}")
-                steps.append((tag, name, 0))
-                count = 1
-            if code == "f":
+            try:
+                tag, field_fmt = field_layout(number, f.kind, count)
+            except ValueError as exc:
+                raise ValueError(f"{self.name}.{name}: {exc}") from None
+            fmt.append(field_fmt)
+            steps.append((tag, name, count))
+            count = count or 1
+            if f.kind == "float":
                 float_at.append((struct.calcsize("".join(fmt)) - 4 * count, count))
         packer = struct.Struct("".join(fmt))
         mask = 0
@@ -307,18 +320,25 @@ def normalized(q) -> tuple[float, float, float, float]:
 _FLOAT4 = struct.Struct("<4f")
 
 
+def float32_quaternion(q) -> tuple[float, float, float, float] | None:
+    """``q`` as float32 values, if ``normalized`` of those gives ``q`` back exactly; else None (also for
+    a value that is no quaternion: the encoder reports what is wrong with it)."""
+    try:
+        q32 = _FLOAT4.unpack(_FLOAT4.pack(*q))
+        return q32 if normalized(q32) == tuple(q) else None
+    except (struct.error, OverflowError, TypeError, ValueError):
+        return None
+
+
 def _float32_quaternion(nav: dict) -> dict:
-    """``nav`` with its quaternion as float32 values and ``q_normalize`` set, if ``normalized`` of those
-    gives the quaternion back exactly; else ``nav`` as it is."""
+    """``nav`` with its quaternion as float32 values and ``q_normalize`` set, if ``float32_quaternion``
+    keeps it; else ``nav`` as it is."""
     q = nav.get("q_body_to_ned")
     if q is None or "q_normalize" in nav:
         return nav
-    try:
-        q32 = _FLOAT4.unpack(_FLOAT4.pack(*q))
-        if normalized(q32) != tuple(q):
-            return nav
-    except (struct.error, OverflowError, TypeError, ValueError):
-        return nav  # the encoder reports what is wrong with the value, if anything
+    q32 = float32_quaternion(q)
+    if q32 is None:
+        return nav
     out = dict(nav)
     out["q_body_to_ned"], out["q_normalize"] = q32, True
     return out

@@ -15,7 +15,14 @@ from __future__ import annotations
 import struct
 from typing import NamedTuple
 
-from fcstack.logs.proto import _FLOAT4, MESSAGES, STEP_PARTS, StepEncoder, _varint, normalized
+from fcstack.logs.proto import (
+    MESSAGES,
+    STEP_PARTS,
+    StepEncoder,
+    field_layout,
+    float32_quaternion,
+    length_delimited,
+)
 
 # (field name, the expression of its value in the generated code) per part; None: the value may be None
 _NAV = (("time_boot_ms", "r[0]"), ("pos_ned_m", "n.pos_ned_m"), ("vel_ned_m_s", "n.vel_ned_m_s"),
@@ -26,7 +33,6 @@ _REFERENCE = (("time_boot_ms", "r[0]"), ("t_s", "r[3]"), ("pos_ned_m", "f.pos_ne
               ("yaw_rate_rad_s", "f.yaw_rate_rad_s"))
 _OPTIONAL = ("yaw_rad", "euler_rad", "acc_ned_m_s2", "jerk_ned_m_s3", "yaw_rate_rad_s")  # of the reference
 _MOTOR_CMD = (("time_boot_ms", "r[0]"), ("omega_rad_s", "r[5]"), ("saturated", "r[6]"))
-_CODES = {"double": ("d", 1), "fixed32": ("I", 5), "bool": ("?", 0)}
 _PART_NUMBER = {part: number for number, (part, _) in enumerate(STEP_PARTS, start=1)}
 _MESSAGE_OF = dict(STEP_PARTS)
 
@@ -61,8 +67,17 @@ def step_parts(row: StepRow) -> tuple[dict, dict, dict | None, dict]:
                                          "saturated": row.saturated}
 
 
+def step_contents(step) -> tuple[int, object, object]:
+    """(how many records a reader sees in it, its sample, its reference) of a ``/step`` message given as a
+    ``StepRow`` or as the tuple of four parts (None: a part left out)."""
+    if type(step) is StepRow:
+        return (3 if step.control is None else 4), step.nav, step.ref
+    return len(step) - step.count(None), step[0], step[1]
+
+
 class StepPacker:
-    """``encode(row)``: the ``Step`` bytes of a ``StepRow``, as ``StepEncoder().encode(step_parts(row))``."""
+    """``encode(step)``: the ``Step`` bytes of a ``StepRow``, as ``StepEncoder().encode(step_parts(row))``;
+    a tuple of four parts goes to ``StepEncoder`` itself."""
 
     def __init__(self) -> None:
         self._generic = StepEncoder()
@@ -70,32 +85,30 @@ class StepPacker:
         self.unknown = self._generic.unknown  # keys of the controller's internals not in the schema
         self._plans: dict[tuple, object] = {}
 
-    def encode(self, row: StepRow) -> bytes:
-        ref = row.ref
-        q = row.nav.q_body_to_ned
-        try:
-            q32 = _FLOAT4.unpack(_FLOAT4.pack(*q))
-            if normalized(q32) != tuple(q):
-                q32 = None
-        except (struct.error, OverflowError, TypeError, ValueError):
-            q32 = None
+    def encode(self, step) -> bytes:
+        if type(step) is not StepRow:
+            return self._generic.encode(step)
+        ref = step.ref
+        q = step.nav.q_body_to_ned
+        q32 = float32_quaternion(q)
         key = (q32 is not None, ref.yaw_rad is None, ref.euler_rad is None, ref.acc_ned_m_s2 is None,
                ref.jerk_ned_m_s3 is None, ref.yaw_rate_rad_s is None)
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = _compile(key)
         try:
-            head, tail = plan(row, row.nav, ref, q if q32 is None else q32)
+            head, tail = plan(step, step.nav, ref, q if q32 is None else q32)
         except (struct.error, TypeError, ValueError, OverflowError):
-            return self._generic.encode(step_parts(row))  # raises what is wrong, as for any step
-        if row.control is None:
+            return self._generic.encode(step_parts(step))  # raises what is wrong, as for any step
+        if step.control is None:
             return head + tail
-        control = self._generic.encode((None, None, row.control, None))  # the part, with its tag and length
+        control = self._generic.encode((None, None, step.control, None))  # the part, with its tag and length
         return head + control + tail
 
 
-def _fields(part: str, values: tuple, absent: frozenset[str], q32: bool):
-    """(struct format, argument expressions) of one part's fields, in the order ``Encoder`` packs them."""
+def _part(part: str, values: tuple, absent: frozenset[str], q32: bool):
+    """(struct format, argument expressions, length checks) of one part with its tag and length, its
+    fields in the order ``Encoder`` packs them."""
     schema = {f.name: (number, f) for number, f in enumerate(MESSAGES[_MESSAGE_OF[part]], start=1)}
     fmt, args, lengths = [], [], []
     present = [(name, expr) for name, expr in values if name not in absent]
@@ -103,23 +116,14 @@ def _fields(part: str, values: tuple, absent: frozenset[str], q32: bool):
         present.append(("q_normalize", "True"))
     for name, expr in present:
         number, f = schema[name]
-        code, wire = _CODES[f.kind]
+        tag, field_fmt = field_layout(number, f.kind, f.count)
+        fmt.append(field_fmt)
+        args += [*map(str, tag), f"*{expr}" if f.count else expr]
         if f.count:
-            tag = (*_varint(number << 3 | 2), struct.calcsize("<" + code) * f.count)
-            fmt.append(f"{len(tag)}B{f.count}{code}")
-            args += [*map(str, tag), f"*{expr}"]
             lengths.append(f"len({expr}) != {f.count}")
-        else:
-            tag = _varint(number << 3 | wire)
-            fmt.append(f"{len(tag)}B{code}")
-            args += [*map(str, tag), expr]
-    return "".join(fmt), args, lengths
-
-
-def _part(part: str, values: tuple, absent: frozenset[str], q32: bool):
-    fmt, args, lengths = _fields(part, values, absent, q32)
-    tag = (*_varint(_PART_NUMBER[part] << 3 | 2), *_varint(struct.calcsize("<" + fmt)))
-    return f"{len(tag)}B" + fmt, [*map(str, tag), *args], lengths
+    body = "".join(fmt)
+    tag = length_delimited(_PART_NUMBER[part], struct.calcsize("<" + body))
+    return f"{len(tag)}B" + body, [*map(str, tag), *args], lengths
 
 
 def _compile(key: tuple):

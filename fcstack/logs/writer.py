@@ -35,7 +35,7 @@ from fcstack.logs.encode import to_json_bytes
 from fcstack.logs.errors import LogError
 from fcstack.logs.metadata import fcstack_record, media_type, stringify
 from fcstack.logs.paths import default_log_path
-from fcstack.logs.proto import MESSAGES, RAW_BATCH, RPM_MESSAGE, Encoder, StepEncoder, mavlink_batch
+from fcstack.logs.proto import MESSAGES, RAW_BATCH, RPM_MESSAGE, Encoder, mavlink_batch
 from fcstack.logs.scene import FoxgloveScene
 from fcstack.logs.schema import (
     CHANNELS,
@@ -52,7 +52,7 @@ from fcstack.logs.schema import (
     RPM_TOPIC,
     STEP_TOPIC,
 )
-from fcstack.logs.steprow import StepPacker, StepRow
+from fcstack.logs.steprow import StepPacker, step_contents
 from fcstack.logs.stream import stream_frames
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
@@ -141,7 +141,6 @@ class FlightLogWriter:
         self._scene = FoxgloveScene() if foxglove else None
         self._scene_of = {codes[t]: t for t in ("/nav", "/reference", "/truth", "/events", STEP_TOPIC)} if foxglove else {}
         self._step_id = codes[STEP_TOPIC]
-        self._step_packer = StepPacker()
         self._raw_codes = {d: codes[t] for d, t in RAW_TOPICS.items()}
         self._batches: dict[int, list[tuple[int, bytes]]] = {c: [] for c in self._raw_codes.values()}
         self._raw_stream = bool(raw_stream)
@@ -209,7 +208,7 @@ class FlightLogWriter:
             elif spec.topic in PROTO_MESSAGES:
                 self._encoders[cid] = Encoder(PROTO_MESSAGES[spec.topic])
             elif spec.topic == STEP_TOPIC:
-                self._encoders[cid] = StepEncoder()
+                self._encoders[cid] = StepPacker()
             elif spec.topic in RAW_TOPICS.values():
                 self._raw.add(cid)
         # The SDK channel's own log(), without the Python wrapper's per-call checks (bytes are ours).
@@ -424,16 +423,6 @@ class FlightLogWriter:
             if cid == self._rpm_id:
                 self._batch_rpm(log_time_ns, obj)
                 return
-            if type(obj) is StepRow:  # the loop's steps: packed in one call, fed to the scene at 25 Hz
-                packer = self._step_packer
-                data = packer.encode(obj)
-                if packer.unknown:
-                    self._report_unknown(cid, packer, when)
-                self._put(cid, log_time_ns, data, 3 if obj.control is None else 4)
-                if self._scene is not None and log_time_ns >= self._scene.quiet_until_ns:
-                    self._add_scene("/nav", log_time_ns, obj.nav)
-                    self._add_scene("/reference", log_time_ns, obj.ref)
-                return
             encoder = self._encoders.get(cid)
             count = 1
             if encoder is not None:
@@ -441,7 +430,7 @@ class FlightLogWriter:
                 if encoder.unknown:
                     self._report_unknown(cid, encoder, when)
                 if cid == self._step_id:
-                    count = len(obj) - obj.count(None)  # readers see each part as a record
+                    count, nav, ref = step_contents(obj)  # readers see each part as a record
             elif cid in self._json:
                 data = to_json_bytes(obj, self._float_digits)
             else:
@@ -460,10 +449,10 @@ class FlightLogWriter:
         self._put(cid, log_time_ns, data, count)
         topic = self._scene_of.get(cid)
         if topic == STEP_TOPIC and log_time_ns >= self._scene.quiet_until_ns:  # at 25 Hz, of 250 steps a second
-            if obj[0] is not None:
-                self._add_scene("/nav", log_time_ns, obj[0])
-            if obj[1] is not None:
-                self._add_scene("/reference", log_time_ns, obj[1])
+            if nav is not None:
+                self._add_scene("/nav", log_time_ns, nav)
+            if ref is not None:
+                self._add_scene("/reference", log_time_ns, ref)
         elif topic is not None:
             self._add_scene(topic, log_time_ns, obj)
 
