@@ -159,31 +159,38 @@ def bench_log_write(n: int) -> dict:
 def bench_log_step(n: int) -> dict:
     """What logging one control step costs, in CPU time of one thread: the loop's taps (on the critical
     path) and the writer's work (encoding, Foxglove channels, MCAP; done in the loop's idle time).
+    The taps are a flight's: the sample's datagram and the command's (counted, not kept, as ``fly`` logs
+    them), the step, and every fifth step the board's four rotor speeds and their datagram.
     Figures that hold on a loaded machine, unlike the flight ratios of ``bench_loop``."""
     vehicle, gains, sc = load_vehicle(), load_gains(), load_scenario("case-b")
     world, ref = World(vehicle, sc), make_reference(sc.trajectory)
     ctrl = TlcController(vehicle, gains, sc.control_hz)
+    board, companion = MavlinkCodec(*BOARD), MavlinkCodec(*COMPANION)
     steps = []
-    for _ in range(n):
+    for i in range(n):
         t = world.t_s
         nav, r = wire_sample(world.sample()), ref(t)
         cmd = ctrl.step(nav, r, t)
-        steps.append((nav, r, t, cmd))
+        rx = (board.attitude_quaternion(nav.time_boot_ms, nav.q_body_to_ned, nav.omega_body_rad_s)
+              + board.local_position_ned(nav.time_boot_ms, nav.pos_ned_m, nav.vel_ned_m_s))
+        rpm = b"".join(board.raw_rpm(k, 4700.0 + k) for k in range(4)) if i % 5 == 0 else None
+        steps.append((nav, r, t, cmd, rx, companion.actuator_output_status(nav.time_boot_ms, cmd), rpm))
         world.advance(cmd)
-    rx, tx = bytes(range(99)), bytes(range(41))  # a sample's two frames, a command's frame
     with tempfile.TemporaryDirectory() as tmp:
-        w = FlightLogWriter(Path(tmp) / "step.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0)
+        w = FlightLogWriter(Path(tmp) / "step.mcap", time_base=TIME_BASE_LOCKSTEP, poll_s=60.0, raw_stream=False)
         w._idle_at = time.monotonic() + 3600.0  # keep the writer thread out: all the work via idle_work
         rec = Recorder(w, True, ctrl)
         taps = work = 0.0
         clock = time.thread_time
-        for i, (nav, r, t, cmd) in enumerate(steps):  # as in a flight: a step's records, then the idle time drains them
+        for nav, r, t, cmd, rx, tx, rpm in steps:  # as in a flight: a step's records, then the idle time drains them
             t0 = clock()
             rec.raw("rx", 0.0, rx)
-            rec.step(0.0, nav, r, t, cmd)
             rec.raw("tx", 0.0, tx)
-            if i % 5 == 0:
-                rec.rpm(0.0, i % 4, 4700.0)
+            rec.step(0.0, nav, r, t, cmd)
+            if rpm is not None:
+                rec.raw("rx", 0.0, rpm)
+                for k in range(4):
+                    rec.rpm(0.0, k, 4700.0 + k)
             t1 = clock()
             while w.idle_work():
                 pass

@@ -194,7 +194,7 @@ class Encoder:
         self._mask = _float_mask(float_bits(message))
         self._fields = {f.name: (number, f) for number, f in enumerate(MESSAGES[message], start=1)}
         self._order = tuple(self._fields)
-        self._any = frozenset(f.name for f in MESSAGES[message] if f.count == ANY)  # quaternion or Euler errors
+        self._any = tuple(f.name for f in MESSAGES[message] if f.count == ANY)  # quaternion or Euler errors
         self._plans: dict[tuple, tuple] = {}
         self.unknown: set[str] = set()
         self._prepare = _PREPARE.get(message)
@@ -209,8 +209,8 @@ class Encoder:
         else:
             present = tuple(obj)
         key = present
-        if self._any:
-            key += tuple(len(obj[k]) for k in present if k in self._any)
+        if self._any:  # a layout for each set of lengths of the fields without a fixed count (None: absent)
+            key += tuple(None if (v := obj.get(k)) is None else len(v) for k in self._any)
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = self._plan(present, obj)

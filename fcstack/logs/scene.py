@@ -14,6 +14,7 @@ it), events as they come.
 from __future__ import annotations
 
 import math
+import struct
 
 from foxglove import messages as fm
 
@@ -73,12 +74,69 @@ def euler_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, floa
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
+# The two pose messages, 50 a second, are packed here (protobuf, field numbers of Foxglove's schemas) rather
+# than built as SDK objects: a fifth of the cost. Zeros are written out where the SDK leaves them out;
+# both decode to the same message (tests/logs/test_foxglove_channels.py).
+_VECTOR3, _QUATERNION = 27, 36  # bytes of a Vector3 (3 doubles) and a Quaternion (4), with their tags
+_FRAME_TRANSFORM_TAIL = struct.Struct("<BB BdBdBd BB BdBdBdBd".replace(" ", ""))
+_POSE_IN_FRAME_TAIL = struct.Struct("<BB BB BdBdBd BB BdBdBdBd".replace(" ", ""))
+
+
+def _string_field(number: int, text: str) -> bytes:
+    data = text.encode()
+    return bytes((number << 3 | 2, len(data))) + data
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n >= 0x80:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def timestamp_field(log_ns: int) -> bytes:
+    """Field 1, a ``google.protobuf.Timestamp`` (seconds, nanos), as both pose messages begin."""
+    sec, nsec = divmod(log_ns, 1_000_000_000)
+    body = b"\x08" + _varint(sec) + b"\x10" + _varint(nsec)
+    return bytes((0x0A, len(body))) + body
+
+
+def child_frame_field(name: str) -> bytes:
+    """FrameTransform.child_frame_id."""
+    return _string_field(3, name)
+
+
+_PARENT_NED = _string_field(2, FRAME_NED)  # FrameTransform.parent_frame_id
+_FRAME_ID_NED = _string_field(2, FRAME_NED)  # PoseInFrame.frame_id
+_CHILD_FIELDS = {name: child_frame_field(name) for name in (FRAME_BODY, FRAME_REFERENCE)}
+
+
+def frame_transform_bytes(timestamp: bytes, child_field: bytes, pos, q_wxyz) -> bytes:
+    """``foxglove.FrameTransform`` from ``ned`` to a child frame (``child_field``: ``child_frame_field(name)``)
+    at ``timestamp`` (``timestamp_field``): translation ``pos`` (x, y, z) and rotation ``q_wxyz`` (scalar
+    first, as everywhere in the project; written in Foxglove's x, y, z, w)."""
+    w, x, y, z = q_wxyz
+    return (timestamp + _PARENT_NED + child_field + _FRAME_TRANSFORM_TAIL.pack(
+        0x22, _VECTOR3, 0x09, pos[0], 0x11, pos[1], 0x19, pos[2],
+        0x2A, _QUATERNION, 0x09, x, 0x11, y, 0x19, z, 0x21, w))
+
+
+def pose_in_frame_bytes(timestamp: bytes, pos, q_wxyz) -> bytes:
+    """``foxglove.PoseInFrame`` in ``ned`` at ``timestamp``: position ``pos``, orientation ``q_wxyz`` (scalar first)."""
+    w, x, y, z = q_wxyz
+    return (timestamp + _FRAME_ID_NED + _POSE_IN_FRAME_TAIL.pack(
+        0x1A, 4 + _VECTOR3 + _QUATERNION, 0x0A, _VECTOR3, 0x09, pos[0], 0x11, pos[1], 0x19, pos[2],
+        0x12, _QUATERNION, 0x09, x, 0x11, y, 0x19, z, 0x21, w))
+
+
 def _get(obj, name):
     return obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
 
 
 def _finite(values) -> bool:
-    return values is not None and all(math.isfinite(v) for v in values)
+    return values is not None and all(map(math.isfinite, values))
 
 
 class _Path:
@@ -182,13 +240,10 @@ class FoxgloveScene:
         if log_ns < self._next_pose[which]:
             return
         self._next_pose[which] = log_ns + POSE_PERIOD_NS
-        x, y, z = float(pos[0]), float(pos[1]), float(pos[2])
-        ts = stamp(log_ns)
-        out.append((TOPIC_TF, log_ns, fm.FrameTransform(
-            timestamp=ts, parent_frame_id=FRAME_NED, child_frame_id=child, translation=fm.Vector3(x=x, y=y, z=z),
-            rotation=foxglove_quaternion(q)).encode()))
-        pose = fm.Pose(position=fm.Vector3(x=x, y=y, z=z), orientation=foxglove_quaternion(q))
-        out.append((pose_topic, log_ns, fm.PoseInFrame(timestamp=ts, frame_id=FRAME_NED, pose=pose).encode()))
+        pos, q = tuple(map(float, pos)), tuple(map(float, q))
+        ts = timestamp_field(log_ns)
+        out.append((TOPIC_TF, log_ns, frame_transform_bytes(ts, _CHILD_FIELDS[child], pos, q)))
+        out.append((pose_topic, log_ns, pose_in_frame_bytes(ts, pos, q)))
 
     def _scene(self, out, log_ns: int) -> None:
         self._next_segment_ns = log_ns + SEGMENT_PERIOD_NS

@@ -18,6 +18,7 @@ from typing import NamedTuple
 from fcstack.logs.proto import (
     MESSAGES,
     STEP_PARTS,
+    Encoder,
     StepEncoder,
     field_layout,
     float32_quaternion,
@@ -84,6 +85,8 @@ class StepPacker:
         self.name = self._generic.name
         self.unknown = self._generic.unknown  # keys of the controller's internals not in the schema
         self._plans: dict[tuple, object] = {}
+        self._control = Encoder(_MESSAGE_OF["control"])  # the controller's internals (part 3)
+        self._control_heads: dict[int, bytes] = {}  # part 3's tag and length, by length
 
     def encode(self, step) -> bytes:
         if type(step) is not StepRow:
@@ -102,8 +105,14 @@ class StepPacker:
             return self._generic.encode(step_parts(step))  # raises what is wrong, as for any step
         if step.control is None:
             return head + tail
-        control = self._generic.encode((None, None, step.control, None))  # the part, with its tag and length
-        return head + control + tail
+        control = self._control.encode(step.control)
+        if self._control.unknown:
+            self.unknown.update(f"control.{k}" for k in self._control.unknown)
+            self._control.unknown.clear()
+        part = self._control_heads.get(len(control))
+        if part is None:
+            part = self._control_heads[len(control)] = bytes(length_delimited(_PART_NUMBER["control"], len(control)))
+        return head + part + control + tail
 
 
 def _part(part: str, values: tuple, absent: frozenset[str], q32: bool):

@@ -52,7 +52,7 @@ from fcstack.logs.schema import (
     RPM_TOPIC,
     STEP_TOPIC,
 )
-from fcstack.logs.steprow import StepPacker, step_contents
+from fcstack.logs.steprow import StepPacker, StepRow, step_contents
 from fcstack.logs.stream import stream_frames
 
 __all__ = ["FlightLogWriter", "LogStats", "default_log_path"]
@@ -208,7 +208,7 @@ class FlightLogWriter:
             elif spec.topic in PROTO_MESSAGES:
                 self._encoders[cid] = Encoder(PROTO_MESSAGES[spec.topic])
             elif spec.topic == STEP_TOPIC:
-                self._encoders[cid] = StepPacker()
+                self._encoders[cid] = self._step_packer = StepPacker()
             elif spec.topic in RAW_TOPICS.values():
                 self._raw.add(cid)
         # The SDK channel's own log(), without the Python wrapper's per-call checks (bytes are ours).
@@ -343,8 +343,13 @@ class FlightLogWriter:
                 q = self._queue
                 if not q:
                     return False
-                self._add(*q[0])
+                cid = q[0][0]
+                self._take(*q[0])
                 q.popleft()
+                # A round of rotor speeds (a datagram's four readings, queued together) is one piece.
+                while cid == self._rpm_id and self._rpms and q and q[0][0] == cid:
+                    self._take(*q[0])
+                    q.popleft()
                 return True
             except Exception as exc:  # noqa: BLE001 (the flight goes on; the failure is reported by close())
                 self._fail(exc)
@@ -403,11 +408,40 @@ class FlightLogWriter:
         pop = q.popleft
         n = 0
         while q and self._limit:
-            self._add(*q[0])
+            self._take(*q[0])
             pop()  # only once written: after a failure the message still counts as dropped
             n += 1
             if n % _YIELD_EVERY == 0:
                 time.sleep(0)
+
+    def _take(self, cid: int, log_time_ns, obj) -> None:
+        """One queued message: the loop's two high-rate records (a step's row, a rotor-speed tuple) by a
+        short path, anything else (and whatever that path refuses) by ``_add``, which reports what is wrong."""
+        if type(log_time_ns) is int and 0 <= log_time_ns < _U64:
+            if cid == self._step_id and type(obj) is StepRow:
+                try:
+                    data = self._step_packer.encode(obj)
+                except (TypeError, ValueError, OverflowError, RecursionError, KeyError):
+                    self._add(cid, log_time_ns, obj)  # the same error again, reported as for any message
+                    return
+                if self._step_packer.unknown:
+                    self._report_unknown(cid, self._step_packer, log_time_ns)
+                self._logs[cid](data, log_time_ns)
+                self._written += 3 if obj.control is None else 4  # readers see each part as a record
+                if log_time_ns > self._last_time_ns:
+                    self._last_time_ns = log_time_ns
+                scene = self._scene
+                if scene is not None and log_time_ns >= scene.quiet_until_ns:  # at 25 Hz, of 250 steps a second
+                    self._add_scene("/nav", log_time_ns, obj.nav)
+                    self._add_scene("/reference", log_time_ns, obj.ref)
+                return
+            if cid == self._rpm_id and type(obj) is tuple and len(obj) == 3:
+                try:
+                    self._batch_rpm(log_time_ns, obj)
+                    return
+                except ValueError:
+                    pass  # reported by _add
+        self._add(cid, log_time_ns, obj)
 
     def _add(self, cid: int, log_time_ns, obj) -> None:
         when = self._last_time_ns  # the error event's time when the message's own is unusable
@@ -530,10 +564,10 @@ class FlightLogWriter:
 
     def _put_rpms(self) -> None:
         rows, self._rpms = self._rpms, []
-        first = rows[0][0]
-        data = self._rpm_encoder.encode({"index": [r[1] for r in rows], "rpm": [r[2] for r in rows],
-                                         "omega_rad_s": [r[3] for r in rows],
-                                         "time_offset_ns": [r[0] - first for r in rows]})
+        times, index, rpm, omega = zip(*rows)
+        first = times[0]
+        data = self._rpm_encoder.encode({"index": index, "rpm": rpm, "omega_rad_s": omega,
+                                         "time_offset_ns": tuple(t - first for t in times)})
         self._put(self._rpm_id, first, data, len(rows))
 
     def _own_event(self, kind: str, text: str, fields: dict, log_time_ns: int | None = None) -> None:

@@ -5,13 +5,27 @@ from __future__ import annotations
 import math
 
 import pytest
+from foxglove import messages as fm
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from fcstack.app.caselog import CaseLogs
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.logs import read_log
-from fcstack.logs.scene import FRAME_BODY, FRAME_NED, FRAME_REFERENCE, FRAME_WORLD, POSE_PERIOD_NS
+from fcstack.logs.scene import (
+    FRAME_BODY,
+    FRAME_NED,
+    FRAME_REFERENCE,
+    FRAME_WORLD,
+    POSE_PERIOD_NS,
+    child_frame_field,
+    frame_transform_bytes,
+    pose_in_frame_bytes,
+    timestamp_field,
+)
 from fcstack.sim.run import run_scenario
 
 SCHEMAS = {
@@ -125,3 +139,45 @@ def test_events_are_foxglove_log_messages(flight):
     _, _, decoded, _ = flight
     (t, msg), = decoded["/foxglove/log"]
     assert msg.message == "info: flight of 12 s complete" and msg.level == 2  # INFO
+
+
+def _decoder(schema):
+    """The message class of a Foxglove schema, from the FileDescriptorSet the SDK ships."""
+    pool = descriptor_pool.DescriptorPool()
+    for fd in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(fd)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+_finite_floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
+
+
+@settings(max_examples=200, deadline=None)
+@given(log_ns=st.integers(0, (1 << 32) * 1_000_000_000 - 1), pos=st.tuples(*[_finite_floats] * 3), q=st.tuples(*[_finite_floats] * 4),
+       child=st.sampled_from([FRAME_BODY, FRAME_REFERENCE]))
+def test_the_packed_pose_messages_decode_as_the_sdk_builds_them(log_ns, pos, q, child):
+    """Over the SDK's range of times (its seconds are 32 bits) and any finite pose."""
+    sec, nsec = divmod(log_ns, 1_000_000_000)
+    ts = fm.Timestamp(sec=sec, nsec=nsec)
+    w, x, y, z = q
+    rotation = fm.Quaternion(x=x, y=y, z=z, w=w)
+    translation = fm.Vector3(x=pos[0], y=pos[1], z=pos[2])
+    tf_sdk = fm.FrameTransform(timestamp=ts, parent_frame_id=FRAME_NED, child_frame_id=child,
+                               translation=translation, rotation=rotation).encode()
+    pose_sdk = fm.PoseInFrame(timestamp=ts, frame_id=FRAME_NED,
+                              pose=fm.Pose(position=translation, orientation=rotation)).encode()
+    tf_cls, pose_cls = _decoder(fm.FrameTransform.get_schema()), _decoder(fm.PoseInFrame.get_schema())
+    def tf_fields(m):  # values compared as floats: the SDK leaves out -0.0 as a zero, the packer keeps it
+        return (m.timestamp.seconds, m.timestamp.nanos, m.parent_frame_id, m.child_frame_id,
+                (m.translation.x, m.translation.y, m.translation.z), (m.rotation.w, m.rotation.x, m.rotation.y,
+                                                                       m.rotation.z))
+
+    def pose_fields(m):
+        p = m.pose
+        return (m.timestamp.seconds, m.timestamp.nanos, m.frame_id, (p.position.x, p.position.y, p.position.z),
+                (p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z))
+
+    ours = tf_fields(tf_cls.FromString(frame_transform_bytes(timestamp_field(log_ns), child_frame_field(child), pos, q)))
+    assert ours == tf_fields(tf_cls.FromString(tf_sdk)) == (sec, nsec, FRAME_NED, child, pos, q)
+    ours = pose_fields(pose_cls.FromString(pose_in_frame_bytes(timestamp_field(log_ns), pos, q)))
+    assert ours == pose_fields(pose_cls.FromString(pose_sdk)) == (sec, nsec, FRAME_NED, pos, q)

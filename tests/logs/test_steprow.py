@@ -118,3 +118,31 @@ def test_rows_read_back_as_the_steps_they_were(tmp_path):
         counts = Counter(channel.topic for _, channel, _ in make_reader(f).iter_messages(
             topics=[TOPIC_POSE, TOPIC_REFERENCE_POSE]))
     assert counts[TOPIC_POSE] == counts[TOPIC_REFERENCE_POSE] == 50  # 2 s of steps, a pose each 40 ms (25 Hz)
+
+
+def test_a_bad_row_or_reading_costs_only_itself_and_is_reported_once(tmp_path):
+    """The writer's short path for rows and rotor speeds refuses what the general path refuses: a row
+    with a 2-value position, a row at a negative log time and a speed that is no number each cost one
+    encode error and an error event; the good rows and the round of speeds around them are written."""
+    q = (1.0, 0.0, 0.0, 0.0)
+    good = [StepRow(4 * k, NavSample(4 * k, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0)),
+                    Reference((0.0, 0.0, -1.0), (0.0, 0.0, 0.0)), 0.004 * k, None, (500.0,) * 4, False)
+            for k in range(3)]
+    short = good[0]._replace(nav=NavSample(4, (0.0, 0.0), (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0)))
+    with FlightLogWriter(tmp_path / "bad.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+        w.write("/step", 1_000_000, good[0])
+        w.write("/step", 2_000_000, short)
+        w.write("/step", -1, good[1])
+        w.write("/motor_rpm", 3_000_000, (0, "fast", 1.0))
+        for index in range(4):
+            w.write("/motor_rpm", 3_000_000 + index, (index, 4700.0, 492.0))
+        w.write("/step", 4_000_000, good[2])
+    stats = w.close()
+    assert stats.encode_errors == 3 and stats.dropped == 0
+    log = read_log(tmp_path / "bad.mcap")
+    assert [r.data["time_boot_ms"] for r in log.messages["/nav"]] == [0, 8]
+    assert [r.data["index"] for r in log.messages["/motor_rpm"]] == [0, 1, 2, 3]
+    errors = [e.data["text"] for e in log.events if e.data["kind"] == "error"]
+    assert "fcstack.Nav.pos_ned_m needs 3 values, got 2" in errors[0]
+    assert "log time -1 ns is outside" in errors[1]
+    assert "/motor_rpm" in errors[2] and "a measured speed" in errors[2]
