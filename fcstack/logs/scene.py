@@ -74,9 +74,10 @@ def euler_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, floa
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
-# The two pose messages, 50 a second, are packed here (protobuf, field numbers of Foxglove's schemas) rather
-# than built as SDK objects: a fifth of the cost. Zeros are written out where the SDK leaves them out;
-# both decode to the same message (tests/logs/test_foxglove_channels.py).
+# A pose's two messages (25 Hz, for the vehicle and the reference) are packed here, in protobuf with the
+# field numbers of Foxglove's schemas, rather than built as SDK objects: 3.2 us a pose against 4.8, timed
+# alone. Zeros are written out where the SDK leaves them out; both decode to the same values
+# (tests/logs/test_foxglove_channels.py).
 _VECTOR3, _QUATERNION = 27, 36  # bytes of a Vector3 (3 doubles) and a Quaternion (4), with their tags
 _FRAME_TRANSFORM_TAIL = struct.Struct("<BB BdBdBd BB BdBdBdBd".replace(" ", ""))
 _POSE_IN_FRAME_TAIL = struct.Struct("<BB BB BdBdBd BB BdBdBdBd".replace(" ", ""))
