@@ -167,18 +167,18 @@ def field_layout(number: int, kind: str, count: int) -> tuple[tuple[int, ...], s
     format after them: ``count`` values of ``kind``, 0 for a scalar."""
     _, code, wire = _KINDS[kind]
     if not count:
-        tag = _varint(number << 3 | wire)
+        tag = varint(number << 3 | wire)
         return tag, f"{len(tag)}B{code}"
     size = struct.calcsize("<" + code) * count
     if size >= 0x80:
         raise ValueError(f"{count} values do not fit a one-byte length")
-    tag = (*_varint(number << 3 | 2), size)
+    tag = (*varint(number << 3 | 2), size)
     return tag, f"{len(tag)}B{count}{code}"
 
 
 def length_delimited(number: int, size: int) -> tuple[int, ...]:
     """The tag and length of a length-delimited field (a nested message) of ``size`` bytes."""
-    return (*_varint(number << 3 | 2), *_varint(size))
+    return (*varint(number << 3 | 2), *varint(size))
 
 
 class Encoder:
@@ -303,7 +303,7 @@ class StepEncoder:
             if encoder.unknown:
                 self.unknown.update(f"{name}.{k}" for k in encoder.unknown)
                 encoder.unknown.clear()
-            out.append(tag + bytes(_varint(len(data))) + data)
+            out.append(tag + bytes(varint(len(data))) + data)
         return b"".join(out)
 
 
@@ -347,7 +347,8 @@ def _float32_quaternion(nav: dict) -> dict:
 _PREPARE = {"Nav": _float32_quaternion}  # per message: a rewrite before packing, undone by ``to_dict``
 
 
-def _varint(n: int) -> tuple[int, ...]:
+def varint(n: int) -> tuple[int, ...]:
+    """The bytes of ``n`` (0 or more) as a protobuf varint."""
     out = []
     while n >= 0x80:
         out.append((n & 0x7F) | 0x80)
@@ -358,7 +359,7 @@ def _varint(n: int) -> tuple[int, ...]:
 
 def mavlink_bytes(data: bytes) -> bytes:
     """``MavlinkBytes{data}``: field 1, length-delimited (log format 2)."""
-    return bytes((0x0A, *_varint(len(data)))) + data
+    return bytes((0x0A, *varint(len(data)))) + data
 
 
 def mavlink_batch(first_ns: int, frames: list[tuple[int, bytes]]) -> bytes:
@@ -366,11 +367,11 @@ def mavlink_batch(first_ns: int, frames: list[tuple[int, bytes]]) -> bytes:
     parts = []
     offsets = bytearray()
     for t, data in frames:
-        parts.append(bytes((0x0A, *_varint(len(data)))))
+        parts.append(bytes((0x0A, *varint(len(data)))))
         parts.append(data)
         d = t - first_ns
-        offsets += bytes(_varint((d << 1) ^ (d >> 63) if d < 0 else d << 1))
-    parts.append(bytes((0x12, *_varint(len(offsets)))))
+        offsets += bytes(varint((d << 1) ^ (d >> 63) if d < 0 else d << 1))
+    parts.append(bytes((0x12, *varint(len(offsets)))))
     parts.append(bytes(offsets))
     return b"".join(parts)
 

@@ -18,6 +18,8 @@ import struct
 
 from foxglove import messages as fm
 
+from fcstack.logs.proto import varint
+
 TOPIC_TF = "/foxglove/tf"
 TOPIC_POSE = "/foxglove/pose"
 TOPIC_REFERENCE_POSE = "/foxglove/reference_pose"
@@ -88,19 +90,10 @@ def _string_field(number: int, text: str) -> bytes:
     return bytes((number << 3 | 2, len(data))) + data
 
 
-def _varint(n: int) -> bytes:
-    out = bytearray()
-    while n >= 0x80:
-        out.append((n & 0x7F) | 0x80)
-        n >>= 7
-    out.append(n)
-    return bytes(out)
-
-
 def timestamp_field(log_ns: int) -> bytes:
     """Field 1, a ``google.protobuf.Timestamp`` (seconds, nanos), as both pose messages begin."""
     sec, nsec = divmod(log_ns, 1_000_000_000)
-    body = b"\x08" + _varint(sec) + b"\x10" + _varint(nsec)
+    body = bytes((0x08, *varint(sec), 0x10, *varint(nsec)))
     return bytes((0x0A, len(body))) + body
 
 
