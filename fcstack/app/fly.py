@@ -237,7 +237,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
             live = open_live_view(foxglove, writer, comp.lockstep, "fly", progress)
             sink = live.sink if live else writer
             if sink is not None:
-                rec = Recorder(sink, comp.lockstep, controller)
+                rec = Recorder(sink, comp.lockstep, controller, codec)
             comp.tap = join_taps(rec, status_line(status, controller), view)
             if stations is not None:
                 stations.set_log_event(rec.event if rec else None)

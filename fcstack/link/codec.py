@@ -169,6 +169,9 @@ class MavlinkCodec:
         self._last_seq: dict[Peer, int] = {}
         self._iflags = _IFLAG_SIGNED if signing is not None else 0
         self._tails: dict[int, bytes] = {}
+        # The bytes of the last feed if every one of them belonged to a delivered frame (whole, CRC and
+        # signature checked), else None: a log counts such a datagram without checking it again.
+        self.intact: bytes | None = None
         # Scratch pymavlink object for encode(): only its payload packing is used, never its signing.
         self._scratch = mavlink.MAVLink(None, sysid, compid)
 
@@ -179,10 +182,13 @@ class MavlinkCodec:
         trailing partial; on datagrams, ``data`` alone)."""
         c = self.counters
         c.bytes_received += len(data)
+        self.intact = None
+        whole = not self._pending  # bytes carried over were another call's
         if self._pending:
             buf = self._pending + bytes(data)
         else:
             buf = data if type(data) is bytes else bytes(data)
+        delivered = 0  # bytes of the frames delivered
         out: list[mavlink.MAVLink_message] = []
         n = len(buf)
         i = 0
@@ -321,8 +327,11 @@ class MavlinkCodec:
                 c.parse_errors += 1
                 continue
             c.frames_received += 1
+            delivered += end - start
             out.append(msg)
         self._pending = buf[i:] if i < n and not datagrams else b""
+        if whole and delivered == n:
+            self.intact = buf
         return out
 
     # ------------------------------------------------------------------ encoding

@@ -6,7 +6,9 @@ A navigation sample (ATTITUDE_QUATERNION + LOCAL_POSITION_NED), a motor command
 sequence numbers and CRCs. A datagram or serial chunk is left out only if it is nothing but whole,
 intact MAVLink 2 frames of those messages; anything else (every other message, a cut or damaged
 frame, bytes between frames) stays, so what the raw channels keep is still a stream any MAVLink
-parser reads.
+parser reads. On the companion, whose recorder knows the link's decoder, a received datagram is left
+out only if the decoder delivered every byte of it (its frames are then not checked a second time):
+what the link refused (another source's frame, a replayed or unsigned one) stays too.
 """
 
 from __future__ import annotations

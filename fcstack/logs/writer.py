@@ -233,18 +233,21 @@ class FlightLogWriter:
         else:
             self._dropped[cid] += 1
 
-    def write_raw(self, direction: str, log_time_ns: int, data: bytes) -> None:
+    def write_raw(self, direction: str, log_time_ns: int, data: bytes, delivered: bool | None = None) -> None:
         """Enqueue raw MAVLink bytes, ``direction`` "rx" (received) or "tx" (sent). Without ``raw_stream``
-        a datagram of the 250 Hz stream alone is counted instead (a CRC check per frame, about 1 us)."""
+        a datagram of the 250 Hz stream alone is counted instead. ``delivered``: what the link's decoder
+        made of a received datagram (``MavlinkCodec.intact``): True, every byte in frames it checked and
+        delivered (counted without checking the CRCs again); False, it refused some (kept whole, as
+        evidence); None, not known (counted if its CRCs check)."""
         try:
             cid = self._raw_codes[direction]
         except KeyError:
             raise self._rejected(f"raw direction must be 'rx' or 'tx', not {direction!r}") from None
         if type(data) is not bytes:
             data = bytes(data)  # a reused receive buffer would change under the writer thread
-        if not self._raw_stream:
+        if not self._raw_stream and delivered is not False:
             # Counted here rather than queued: the stream is most datagrams, each a piece of idle work.
-            n = stream_frames(data, check_crc=direction == "rx")  # what was sent was framed here
+            n = stream_frames(data, check_crc=direction == "rx" and not delivered)  # what was sent was framed here
             if n:
                 self._omitted[direction] += n
                 return

@@ -51,8 +51,9 @@ class Recorder:
     with every step whose motors saturate; the other steps carry the replay's inputs and the command.
     """
 
-    def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None):
+    def __init__(self, writer: FlightLogWriter, lockstep: bool, controller=None, codec=None):
         self.w, self.lockstep, self.controller = writer, lockstep, controller
+        self.codec = codec  # the link's decoder: what it refused stays in the raw log, what it delivered is counted
         self.start_ns = time.time_ns()
         self._mono0 = time.monotonic()
         self._stamp0: int | None = None
@@ -110,7 +111,9 @@ class Recorder:
         self.w.event(self._t(now_s), kind, text)
 
     def raw(self, direction: str, now_s: float, data: bytes) -> None:
-        self.w.write_raw(direction, self.last_ns if self.lockstep else self._t(now_s), data)
+        codec = self.codec
+        delivered = None if codec is None or direction != "rx" else codec.intact is data
+        self.w.write_raw(direction, self.last_ns if self.lockstep else self._t(now_s), data, delivered)
 
     def link(self, now_s: float, counters: dict) -> None:
         self.w.write("/link", self._t(now_s), counters)

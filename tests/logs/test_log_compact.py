@@ -17,6 +17,7 @@ from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter, log_info, read_log
 from fcstack.logs.proto import DESCRIPTOR_SET, message_classes
 from fcstack.logs.schema import META_RAW_OMITTED, RAW_CAPTURE_FULL, RAW_CAPTURE_NO_STREAM
 from fcstack.logs.stream import stream_frames
+from fcstack.runtime.record import Recorder
 
 
 def _datagrams() -> tuple[list[bytes], list[bytes]]:
@@ -100,3 +101,42 @@ def test_rotor_speeds_go_a_round_a_message_and_read_back_one_record_a_reading(tm
     with open(tmp_path / "r.mcap", "rb") as f:
         messages = [m for _, c, m in make_reader(f).iter_messages() if c.topic == "/motor_rpm"]
     assert len(messages) == 6  # five rounds and the cut one
+
+
+def test_a_datagram_the_link_delivered_whole_is_counted_without_a_second_check(tmp_path):
+    """The companion's decoder marks a datagram every byte of which it delivered in checked frames
+    (``MavlinkCodec.intact``); the recorder then lets the writer count it without checking its CRCs
+    again. Whatever the decoder did not deliver whole (damaged, cut, trailing bytes, and another
+    source's frame, intact as it is) stays in the raw log byte for byte."""
+    stream, other = _datagrams()
+    foreign = MavlinkCodec(7, 1).attitude_quaternion(4, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    codec = MavlinkCodec(*COMPANION, peer=BOARD, datagrams=True, monitor=True)
+    received = [stream[0], stream[1], stream[3], *other[:-1], foreign]
+    whole = []
+    with FlightLogWriter(tmp_path / "a.mcap", time_base=TIME_BASE_LOCKSTEP, raw_stream=False) as w:
+        rec = Recorder(w, True, codec=codec)
+        for d in received:
+            codec.feed(d)
+            whole.append(codec.intact is d)
+            rec.raw("rx", 0.0, d)
+    assert whole == [True, True, True, True, True, False, False, False, False]
+    log = read_log(tmp_path / "a.mcap")
+    assert [f.data for f in log.raw["rx"]] == [*other[:-1], foreign]
+    assert log_info(tmp_path / "a.mcap")["raw_mavlink"]["omitted_frames"]["rx"] == 4
+
+
+def test_intact_names_only_the_bytes_of_one_call_delivered_whole():
+    board = MavlinkCodec(*BOARD)
+    sample = (board.attitude_quaternion(4, (1.0, 0.0, 0.0, 0.0), (0.0, 0.1, 0.2))
+              + board.local_position_ned(4, (1.0, 2.0, -3.0), (0.5, 0.0, 0.0)))
+    line = MavlinkCodec(*COMPANION, peer=BOARD)  # a serial line: a frame may span two calls
+    line.feed(sample[:30])
+    assert line.intact is None
+    line.feed(sample[30:])  # completes the first frame with bytes of the call before
+    assert line.intact is None
+    line.feed(sample)
+    assert line.intact is sample
+    line.feed(bytearray(sample))  # a copy was parsed, not the caller's object
+    assert line.intact == sample and line.intact is not None
+    line.feed(b"")
+    assert line.intact == b""
