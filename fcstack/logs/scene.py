@@ -102,8 +102,7 @@ def child_frame_field(name: str) -> bytes:
     return _string_field(3, name)
 
 
-_PARENT_NED = _string_field(2, FRAME_NED)  # FrameTransform.parent_frame_id
-_FRAME_ID_NED = _string_field(2, FRAME_NED)  # PoseInFrame.frame_id
+_NED_FIELD = _string_field(2, FRAME_NED)  # FrameTransform.parent_frame_id, PoseInFrame.frame_id: both field 2
 _CHILD_FIELDS = {name: child_frame_field(name) for name in (FRAME_BODY, FRAME_REFERENCE)}
 
 
@@ -112,7 +111,7 @@ def frame_transform_bytes(timestamp: bytes, child_field: bytes, pos, q_wxyz) -> 
     at ``timestamp`` (``timestamp_field``): translation ``pos`` (x, y, z) and rotation ``q_wxyz`` (scalar
     first, as everywhere in the project; written in Foxglove's x, y, z, w)."""
     w, x, y, z = q_wxyz
-    return (timestamp + _PARENT_NED + child_field + _FRAME_TRANSFORM_TAIL.pack(
+    return (timestamp + _NED_FIELD + child_field + _FRAME_TRANSFORM_TAIL.pack(
         0x22, _VECTOR3, 0x09, pos[0], 0x11, pos[1], 0x19, pos[2],
         0x2A, _QUATERNION, 0x09, x, 0x11, y, 0x19, z, 0x21, w))
 
@@ -120,7 +119,7 @@ def frame_transform_bytes(timestamp: bytes, child_field: bytes, pos, q_wxyz) -> 
 def pose_in_frame_bytes(timestamp: bytes, pos, q_wxyz) -> bytes:
     """``foxglove.PoseInFrame`` in ``ned`` at ``timestamp``: position ``pos``, orientation ``q_wxyz`` (scalar first)."""
     w, x, y, z = q_wxyz
-    return (timestamp + _FRAME_ID_NED + _POSE_IN_FRAME_TAIL.pack(
+    return (timestamp + _NED_FIELD + _POSE_IN_FRAME_TAIL.pack(
         0x1A, 4 + _VECTOR3 + _QUATERNION, 0x0A, _VECTOR3, 0x09, pos[0], 0x11, pos[1], 0x19, pos[2],
         0x12, _QUATERNION, 0x09, x, 0x11, y, 0x19, z, 0x21, w))
 

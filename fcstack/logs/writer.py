@@ -429,10 +429,7 @@ class FlightLogWriter:
                     return
                 if self._step_packer.unknown:
                     self._report_unknown(cid, self._step_packer, log_time_ns)
-                self._logs[cid](data, log_time_ns)
-                self._written += 3 if obj.control is None else 4  # readers see each part as a record
-                if log_time_ns > self._last_time_ns:
-                    self._last_time_ns = log_time_ns
+                self._put(cid, log_time_ns, data, 3 if obj.control is None else 4)  # a record for each part
                 scene = self._scene
                 if scene is not None and log_time_ns >= scene.quiet_until_ns:  # at 25 Hz, of 250 steps a second
                     self._add_scene("/nav", log_time_ns, obj.nav)
