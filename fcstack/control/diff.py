@@ -4,28 +4,58 @@ G_d(s) = wn^2 s / (s^2 + 2 zeta wn s + wn^2). Its state (x1, x2) is a filtered c
 its derivative. The input is taken as piecewise linear between samples (first-order hold), and the
 state update is the exact solution of the linear ODE over one period, so the discretization adds no
 error of its own: unlike forward Euler it is stable for any wn T and has no extra sample of lag.
+
+The matrix exponential is computed here in plain Python floats, in a fixed order of operations, not by
+``scipy.linalg.expm``: that one multiplies through the BLAS, whose kernels differ by CPU type in the
+last bits, and those bits reach every motor command. Plain IEEE double operations give the same
+coefficients on every machine, so a log replays exactly on a computer of another kind.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.linalg import expm
+_TAYLOR_TERMS = 24  # for a matrix of norm <= 1/2, the series' remainder is far below a double's rounding
+
+
+def _matmul(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
+    n = len(a)
+    return [[sum(a[i][k] * b[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+
+
+def expm(m: list[list[float]]) -> list[list[float]]:
+    """exp(m) of a small square matrix: scaled to a norm of at most 1/2, a Taylor series, squared back."""
+    n = len(m)
+    norm = max(sum(abs(m[i][j]) for i in range(n)) for j in range(n))  # the 1-norm
+    squarings = 0
+    while norm > 0.5:
+        norm /= 2.0
+        squarings += 1
+    scale = 2.0 ** -squarings
+    x = [[v * scale for v in row] for row in m]
+    out = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    term = [row[:] for row in out]
+    for k in range(1, _TAYLOR_TERMS + 1):
+        term = [[v / k for v in row] for row in _matmul(term, x)]
+        out = [[o + t for o, t in zip(orow, trow)] for orow, trow in zip(out, term)]
+    for _ in range(squarings):
+        out = _matmul(out, out)
+    return out
 
 
 def _foh_coefficients(wn: float, zeta: float, dt: float) -> tuple[float, ...]:
-    a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
-    b = np.array([0.0, wn * wn])
-    # Augmented state (x1, x2, u, u_dot) with u_dot constant over the period.
-    m = np.zeros((4, 4))
-    m[:2, :2] = a
-    m[:2, 2] = b
-    m[2, 3] = 1.0
-    e = expm(m * dt)
-    phi = e[:2, :2]
-    g0 = e[:2, 2] - e[:2, 3] / dt  # weight of the previous input
-    g1 = e[:2, 3] / dt  # weight of the new input
-    # Plain floats: numpy scalars would slow every multiplication in the hot loop.
-    return tuple(float(x) for x in (phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1], g0[0], g0[1], g1[0], g1[1]))
+    # Augmented state (x1, x2, u, u_dot) with u_dot constant over the period, in the scaled variables
+    # (x1, x2 / wn, u, u_dot / wn): every entry is then of the order of wn dt, so the exponential
+    # needs few squarings (each one doubles the rounding error) even where wn dt is large.
+    w = wn * dt
+    m = [[0.0, w, 0.0, 0.0],
+         [-w, -2.0 * zeta * w, w, 0.0],
+         [0.0, 0.0, 0.0, w],
+         [0.0, 0.0, 0.0, 0.0]]
+    scale = (1.0, wn, 1.0, wn)
+    e = [[v * scale[i] / scale[j] for j, v in enumerate(row)] for i, row in enumerate(expm(m))]
+    phi = (e[0][0], e[0][1], e[1][0], e[1][1])
+    g0 = (e[0][2] - e[0][3] / dt, e[1][2] - e[1][3] / dt)  # weight of the previous input
+    g1 = (e[0][3] / dt, e[1][3] / dt)  # weight of the new input
+    return (*phi, *g0, *g1)
 
 
 class Differentiator:

@@ -105,3 +105,30 @@ def test_channels_are_independent():
         three = d3.step([math.sin(t), 7.0, t * t])
         one = d1.step([t * t])
         assert three[2] == one[0]
+
+
+def test_coefficients_are_the_same_bits_on_every_machine():
+    """Plain IEEE double operations in a fixed order: these bits are what any CPU computes (a BLAS-based
+    exponential differs by CPU type in the last bits, and a log flown on one would not replay exactly on
+    another). Pinned from the computation itself; accuracy is checked by the tests above."""
+    from fcstack.control.diff import _foh_coefficients
+
+    assert [c.hex() for c in _foh_coefficients(60.0, 0.8, 0.004)] == [
+        "0x1.f308d38e53b6ep-1", "0x1.af3462b548e29p-9", "-0x1.7afd0ac1550f2p+3", "0x1.51552e8a58622p-1",
+        "0x1.1004f990ebb14p-6", "0x1.60cde8a262323p+2", "0x1.1dc129493ae35p-7", "0x1.952c2ce047ec1p+2"]
+    assert [c.hex() for c in _foh_coefficients(500.0, 0.7, 0.004)] == [
+        "0x1.18dea833d3670p-2", "0x1.666864b9f43b0p-11", "-0x1.55cde6af66ee9p+7", "-0x1.a2482304d1039p-3",
+        "0x1.9e5341a37e786p-2", "-0x1.50d612f4ad850p+3", "0x1.48ce1628ae20cp-2", "0x1.6adb47deb1c6bp+7"]
+
+
+def test_coefficients_match_the_closed_form_of_the_homogeneous_part():
+    """phi = exp(A T) of the underdamped second-order system, in closed form, to a few ulps."""
+    from fcstack.control.diff import _foh_coefficients
+
+    for wn, zeta, dt in [(60.0, 0.8, 0.004), (500.0, 0.7, 0.004), (5.0, 0.3, 0.001)]:
+        wd = wn * math.sqrt(1.0 - zeta * zeta)
+        s, c, k = math.sin(wd * dt), math.cos(wd * dt), math.exp(-zeta * wn * dt)
+        phi = (k * (c + zeta * wn / wd * s), k * s / wd, -k * wn * wn / wd * s, k * (c - zeta * wn / wd * s))
+        got = _foh_coefficients(wn, zeta, dt)[:4]
+        for g, e in zip(got, phi):
+            assert g == pytest.approx(e, rel=1e-12, abs=1e-15 * max(abs(x) for x in phi))

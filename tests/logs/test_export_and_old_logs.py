@@ -86,20 +86,27 @@ def test_export_of_a_log_without_raw_mavlink_is_a_log_error(tmp_path):
     assert not (tmp_path / "x.tlog").exists()
 
 
-def test_format_1_flight_log_still_reads_and_replays_exactly():
+# The logs of formats 1-3 were flown with the differentiator's coefficients from scipy's expm, whose BLAS
+# kernels round differently by CPU type; the coefficients are now the same on every machine
+# (fcstack.control.diff), so these old logs replay to within rounding (about 1e-13 rad/s on motor speeds
+# of hundreds), and the logs flown now replay exactly (tests/test_replay.py).
+OLD_REPLAY_TOLERANCE_RAD_S = 1e-9
+
+
+def test_format_1_flight_log_still_reads_and_replays_to_rounding():
     info = log_info(OLD_FLY)
     assert info["format_version"] == "1" and info["channels"]["/nav"]["encoding"] == "json"
     r = replay(OLD_FLY)
-    assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
+    assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] <= OLD_REPLAY_TOLERANCE_RAD_S
 
 
 @pytest.mark.parametrize(("path", "version"), [(V2_FLY, "2"), (V3_FLY, "3")], ids=["format-2", "format-3"])
-def test_format_2_and_3_flight_logs_still_read_and_replay_exactly(path, version):
+def test_format_2_and_3_flight_logs_still_read_and_replay_to_rounding(path, version):
     info = log_info(path)
     assert info["format_version"] == version and info["channels"]["/nav"]["encoding"] == "protobuf"
     assert info["channels"]["/control"]["count"] == 376  # every step's controller internals
     r = replay(path)
-    assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] == 0.0
+    assert r["samples"] == r["compared"] == 376 and r["max_abs_diff_rad_s"] <= OLD_REPLAY_TOLERANCE_RAD_S
 
 
 @pytest.mark.parametrize(("path", "version"), [(V2_SITL, "2"), (V3_SITL, "3")], ids=["format-2", "format-3"])
