@@ -19,7 +19,8 @@ from fcstack.logs.schema import (
 from fcstack.logs.stream import raw_capture
 
 _YEAR_2000_NS = 946_684_800 * 1_000_000_000
-_OWN_KEYS = ("format", "format_version", "version", "time_base", "command_line", "created_utc", RAW_CAPTURE_KEY)
+_OWN_KEYS = ("format", "format_version", "version", "time_base", "command_line", "created_utc", "python", "platform",
+             RAW_CAPTURE_KEY)
 _SHOWN_METADATA = (META_FCSTACK, META_VEHICLE, META_GAINS, META_SCENARIO, META_RAW_OMITTED)
 
 
@@ -49,6 +50,7 @@ def summarize(log: FlightLog) -> dict:
         "created_utc": own.get("created_utc", ""),
         "time_base": own.get("time_base", ""),
         "command_line": own.get("command_line", ""),
+        "flown_on": " ".join(x for x in (own.get("platform", ""), own.get("python", "") and "Python " + own["python"]) if x),
         "extra": {k: v for k, v in own.items() if k not in _OWN_KEYS},
         "raw_mavlink": raw_capture(log),
         "start_time_s": start_ns / 1e9,
@@ -102,6 +104,8 @@ def format_info(d: dict) -> str:
         f"created {d['created_utc'] or '?'}"
     )
     lines.append(f"command    {d['command_line'] or '?'}")
+    if d["flown_on"]:  # recorded by newer writers: where to start when a replay differs on another machine
+        lines.append(f"flown on   {d['flown_on']}")
     lines.append(f"time base  {d['time_base'] or '?'}")
     raw = d["raw_mavlink"]
     lines.append(f"raw        {raw['note'] or 'every MAVLink frame of the board link (' + raw['raw_capture'] + ')'}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import platform
 import shlex
 import sys
 import time
@@ -57,6 +58,9 @@ def fcstack_record(
         "version": __version__,
         "command_line": shlex.join(sys.argv) if command_line is None else command_line,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        # Where it was flown: a replay that differs on another machine starts its search here.
+        "python": platform.python_version(),
+        "platform": platform.platform(),
     }
     record.update({k: v for k, v in given.items() if k not in _RESERVED})
     if time_base is not None:

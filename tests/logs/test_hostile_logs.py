@@ -70,11 +70,15 @@ def test_hostile_content_is_one_line_and_exit_2(tmp_path, case):
     assert fcstack("log", "info", str(log)).returncode in (0, 2)  # info reads no /nav field: either is fine
 
 
-def test_the_unmodified_log_still_replays_exactly(tmp_path):
+def test_the_unmodified_log_still_replays_as_the_original(tmp_path):
+    """Rewritten record by record, the log replays as the stored one does (to rounding: it was flown with
+    coefficients from an older, CPU-dependent computation, tests/logs/test_export_and_old_logs.py)."""
     log = rewrite(V1, tmp_path / "same.mcap")
-    run = fcstack("replay", str(log), "--json")
-    assert run.returncode == 0, run.stderr
-    assert json.loads(run.stdout)["max_abs_diff_rad_s"] == 0.0
+    runs = [fcstack("replay", str(path), "--json") for path in (V1, log)]
+    assert all(run.returncode == 0 for run in runs), runs[1].stderr
+    original, rewritten = (json.loads(run.stdout) for run in runs)
+    assert rewritten["max_abs_diff_rad_s"] == original["max_abs_diff_rad_s"] <= 1e-9
+    assert rewritten["rms_diff_rad_s"] == original["rms_diff_rad_s"]
 
 
 @pytest.mark.parametrize("q", [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [float("nan")] * 4, [1e300] * 4],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import platform
 import re
 
 import numpy as np
@@ -70,6 +71,7 @@ def test_info_of_a_complete_flight(tmp_path):
     assert d["start_time_s"] == pytest.approx(5.0)
     assert d["time_base"] == TIME_BASE_LOCKSTEP
     assert d["command_line"] == "fcstack fly --scenario case-a"
+    assert d["flown_on"] == f"{platform.platform()} Python {platform.python_version()}"
     assert d["version"] and d["format_version"] == str(FORMAT_VERSION) and d["extra"] == {"kind": "fly"}
     assert d["channels"]["/nav"]["count"] == 501 and d["channels"]["/nav"]["encoding"] == "protobuf"
     assert d["channels"]["/motor_rpm"]["count"] == 101

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import platform
 
 import numpy as np
 import pytest
@@ -155,6 +156,7 @@ def test_metadata_and_attachments_read_back(tmp_path):
     assert own["time_base"] == TIME_BASE_LOCKSTEP == log.time_base
     assert own["command_line"] == "fcstack fly x"
     assert own["version"]
+    assert own["python"] == platform.python_version() and own["platform"] == platform.platform()
     vehicle = log.metadata["vehicle"]
     assert vehicle["name"] == "paper-quadrotor"
     assert float(vehicle["rotor.kt_n_s2"]) == 2.63e-5
