@@ -95,6 +95,18 @@ class _Link:
         pass
 
 
+def _after_a_turn(clock: _Clock, work, arrive_at=()) -> tuple[_Link, IdleWork]:
+    """Idle work that learnt a turn of 100 us and pieces of 30 us; its next turn starts at 200 us."""
+    link = _Link(clock, list(arrive_at))
+    idle = IdleWork(link, work, clock=clock)
+    idle.due.sent(0.0)
+    idle.due.received(100 * US)
+    clock.t = 200 * US
+    idle.send(b"answer")
+    idle.due.piece(30 * US)
+    return link, idle
+
+
 def test_idle_work_holds_back_near_the_input_and_resumes_once_it_is_late():
     clock = _Clock()
     pieces = []
@@ -104,13 +116,7 @@ def test_idle_work_holds_back_near_the_input_and_resumes_once_it_is_late():
         pieces.append(clock.t)
         return True
 
-    link = _Link(clock, [])
-    idle = IdleWork(link, work, clock=clock)
-    idle.due.sent(0.0)
-    idle.due.received(100 * US)
-    clock.t = 200 * US
-    idle.send(b"answer")  # a turn of 100 us learnt; this turn starts at 200 us
-    idle.due.piece(30 * US)
+    link, idle = _after_a_turn(clock, work)
     # A spinning loop (recv(0.0)): pieces while they end before 300 us, then polls only.
     while clock.t < 300 * US - 1e-12:
         before = len(pieces)
@@ -135,13 +141,7 @@ def test_idle_work_waits_for_the_input_alone_in_the_window_then_works_again():
         done.append(clock.t)
         return True
 
-    link = _Link(clock, [])
-    idle = IdleWork(link, work, clock=clock)
-    idle.due.sent(0.0)
-    idle.due.received(100 * US)
-    clock.t = 200 * US
-    idle.send(b"answer")
-    idle.due.piece(30 * US)
+    link, idle = _after_a_turn(clock, work)
     assert idle.recv(0.01) == b""  # a blocking wait: the window is waited out, then the rest of the work
     assert len(done) == 10  # all of it: held back, not dropped
     assert link.blocked and link.blocked[0] <= 30 * US + 1e-12  # the first wait ended at the due instant
@@ -150,13 +150,7 @@ def test_idle_work_waits_for_the_input_alone_in_the_window_then_works_again():
 
 def test_input_in_the_window_is_returned_at_once():
     clock = _Clock()
-    link = _Link(clock, [280 * US])
-    idle = IdleWork(link, lambda: True, clock=clock)
-    idle.due.sent(0.0)
-    idle.due.received(100 * US)
-    clock.t = 200 * US
-    idle.send(b"answer")
-    idle.due.piece(30 * US)
+    link, idle = _after_a_turn(clock, lambda: True, arrive_at=[280 * US])
     clock.t = 280 * US  # in the window: the sample is there
     assert idle.recv(0.01) == b"sample"
     assert idle.due.input_at == pytest.approx(280 * US)
