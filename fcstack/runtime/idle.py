@@ -36,7 +36,8 @@ class InputDue:
     time, the sample period), and the mean cost of a piece of work.
 
     The turn estimate falls fast and rises slowly (a piece that ran past an arrival makes that turn look
-    longer than it was); ``hold_until()`` is the instant from which no piece should start."""
+    longer than it was). No piece starts in the window from one mean piece before the input is due to the
+    instant it is due (``held_until``)."""
 
     __slots__ = ("turn_s", "piece_s", "sent_at", "input_at")
 
