@@ -17,14 +17,30 @@ _TAYLOR_TERMS = 24  # for a matrix of norm <= 1/2, the series' remainder is far 
 
 
 def _matmul(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
+    # Summed left to right by hand: the built-in sum() of floats is compensated from Python 3.12 on,
+    # which would change the last bits between Python versions.
     n = len(a)
-    return [[sum(a[i][k] * b[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+    out = []
+    for i in range(n):
+        row = []
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += a[i][k] * b[k][j]
+            row.append(acc)
+        out.append(row)
+    return out
 
 
 def expm(m: list[list[float]]) -> list[list[float]]:
     """exp(m) of a small square matrix: scaled to a norm of at most 1/2, a Taylor series, squared back."""
     n = len(m)
-    norm = max(sum(abs(m[i][j]) for i in range(n)) for j in range(n))  # the 1-norm
+    norm = 0.0  # the 1-norm (it only sets the number of squarings)
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(m[i][j])
+        norm = max(norm, col)
     squarings = 0
     while norm > 0.5:
         norm /= 2.0
