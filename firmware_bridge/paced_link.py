@@ -212,4 +212,5 @@ class PacedLink:
         unread = getattr(self.inner, "bytes_unread", None)
         if unread is not None:
             out["bytes_unread"] = unread
+            out["writes_cut"] = self.inner.writes_cut
         return out

@@ -46,6 +46,7 @@ class PtyLink(Transport):
         self._poller = select.poll()
         self._poller.register(master, select.POLLIN)
         self.bytes_unread = 0  # lost because the companion was not reading (pty buffer full)
+        self.writes_cut = 0  # writes that lost their tail: each cuts at most one frame, as a UART overrun
 
     def send(self, data: bytes) -> None:
         self._check_open()
@@ -59,6 +60,7 @@ class PtyLink(Transport):
             raise LinkError(f"{self.name}: write failed: {exc.strerror or exc}") from None
         if n < len(data):
             self.bytes_unread += len(data) - n
+            self.writes_cut += 1
 
     def _recv(self, timeout_s: float | None, deadline: float | None) -> bytes:
         while True:

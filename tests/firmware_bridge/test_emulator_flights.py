@@ -134,8 +134,13 @@ def test_case_b_lockstep_through_the_pty(tmp_path):
     assert s["ok"], s["reason"]
     assert s["sim_time_s"] >= 100.0
     assert_tracks(s["truth"])
-    for side, counters in (("board", s["link"]), ("fly", f.summary["link"])):
-        assert counters["crc_errors"] == 0 and counters["parse_errors"] == 0, (
+    # A clean line, but not a reader that never stalls: on a busy machine the companion may stop reading
+    # long enough for the board's re-sent samples to fill the pty, and a write that is cut loses a
+    # frame's tail, as a UART overrun does (counted in line.writes_cut). Each cut may cost the companion
+    # a CRC error and a resynchronization; nothing else may.
+    cuts = s["line"]["writes_cut"]
+    for side, counters, allowed in (("board", s["link"], 0), ("fly", f.summary["link"], 2 * cuts)):
+        assert counters["crc_errors"] + counters["parse_errors"] <= allowed, (
             f"{side} counted errors on a clean line: board link {s['link']}, fly link {f.summary['link']}, "
             f"down {s['line_down']}, up {s['line_up']}, line {s['line']}")
     assert s["line_down"]["bits_flipped"] == 0 and s["line_up"]["bytes_dropped"] == 0

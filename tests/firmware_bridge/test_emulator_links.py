@@ -86,6 +86,7 @@ def test_board_never_blocks_on_a_companion_that_does_not_read(pty_pair):
         board_end.send(bytes(4096))
     assert time.monotonic() - t0 < 1.0
     assert board_end.bytes_unread > 0
+    assert 1 <= board_end.writes_cut <= 200
 
 
 def test_down_line_delivers_at_the_baud_rate(pty_pair):
