@@ -5,56 +5,15 @@ its derivative. The input is taken as piecewise linear between samples (first-or
 state update is the exact solution of the linear ODE over one period, so the discretization adds no
 error of its own: unlike forward Euler it is stable for any wn T and has no extra sample of lag.
 
-The matrix exponential is computed here in plain Python floats, in a fixed order of operations, not by
-``scipy.linalg.expm``: that one multiplies through the BLAS, whose kernels differ by CPU type in the
+The matrix exponential is ``fcstack.control.matrix.expm``, plain Python floats in a fixed order of
+operations, not ``scipy.linalg.expm``: that one multiplies through the BLAS, whose kernels differ by CPU type in the
 last bits, and those bits reach every motor command. Plain IEEE double operations give the same
 coefficients on every machine, so a log replays exactly on a computer of another kind.
 """
 
 from __future__ import annotations
 
-_TAYLOR_TERMS = 24  # for a matrix of norm <= 1/2, the series' remainder is far below a double's rounding
-
-
-def _matmul(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
-    # Summed left to right by hand: the built-in sum() of floats is compensated from Python 3.12 on,
-    # which would change the last bits between Python versions.
-    n = len(a)
-    out = []
-    for i in range(n):
-        row = []
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += a[i][k] * b[k][j]
-            row.append(acc)
-        out.append(row)
-    return out
-
-
-def expm(m: list[list[float]]) -> list[list[float]]:
-    """exp(m) of a small square matrix: scaled to a norm of at most 1/2, a Taylor series, squared back."""
-    n = len(m)
-    norm = 0.0  # the 1-norm (it only sets the number of squarings)
-    for j in range(n):
-        col = 0.0
-        for i in range(n):
-            col += abs(m[i][j])
-        norm = max(norm, col)
-    squarings = 0
-    while norm > 0.5:
-        norm /= 2.0
-        squarings += 1
-    scale = 2.0 ** -squarings
-    x = [[v * scale for v in row] for row in m]
-    out = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
-    term = [row[:] for row in out]
-    for k in range(1, _TAYLOR_TERMS + 1):
-        term = [[v / k for v in row] for row in _matmul(term, x)]
-        out = [[o + t for o, t in zip(orow, trow)] for orow, trow in zip(out, term)]
-    for _ in range(squarings):
-        out = _matmul(out, out)
-    return out
+from fcstack.control.matrix import expm
 
 
 def _foh_coefficients(wn: float, zeta: float, dt: float) -> tuple[float, ...]:

@@ -6,6 +6,7 @@ allocated); the full matrices here are what the tests and the logs compare again
 
 from __future__ import annotations
 
+from fcstack.control.matrix import matmul
 from fcstack.core.types import Quat, Vec3
 
 
@@ -36,10 +37,6 @@ def a322(omega: Vec3) -> list[list[float]]:
     ]
 
 
-def _matmul(x, y):
-    return [[sum(x[i][k] * y[k][j] for k in range(len(y))) for j in range(len(y[0]))] for i in range(len(x))]
-
-
 def attitude_outer_gains(q_nom: Quat, omega_nom: Vec3, alpha1: Vec3, alpha2: Vec3):
     """(K_p3, K_I3) of eqs. 35-36, full 4x4: K_p3 = H^-1 (A322 - A_cl32), K_I3 = -H^-1 A_cl31."""
     hinv = h_inverse(q_nom)
@@ -47,11 +44,11 @@ def attitude_outer_gains(q_nom: Quat, omega_nom: Vec3, alpha1: Vec3, alpha2: Vec
     m = [row[:] for row in a]
     for j in range(3):
         m[j + 1][j + 1] += alpha2[j]  # minus A_cl32 = +diag(0, alpha_j2)
-    kp = _matmul(hinv, m)
+    kp = matmul(hinv, m)
     acl31 = [[0.0] * 4 for _ in range(4)]
     for j in range(3):
         acl31[j + 1][j + 1] = alpha1[j]
-    ki = _matmul(hinv, acl31)
+    ki = matmul(hinv, acl31)
     return kp, ki
 
 
@@ -65,7 +62,7 @@ def attitude_inner_gains(jm: list[list[float]], omega: Vec3, alpha1: Vec3, alpha
     jw = [sum(jm[i][k] * omega[k] for k in range(3)) for i in range(3)]
     sk_jw = [[0.0, -jw[2], jw[1]], [jw[2], 0.0, -jw[0]], [-jw[1], jw[0], 0.0]]
     sk_w = [[0.0, -r, q], [r, 0.0, -p], [-q, p, 0.0]]
-    wj = _matmul(sk_w, jm)
+    wj = matmul(sk_w, jm)
     kp = [[sk_jw[i][k] - wj[i][k] + jm[i][k] * alpha2[k] for k in range(3)] for i in range(3)]
     ki = [[jm[i][k] * alpha1[k] for k in range(3)] for i in range(3)]
     return kp, ki

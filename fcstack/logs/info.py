@@ -29,6 +29,12 @@ def log_info(path: str | Path) -> dict:
     return summarize(read_log(path, topics=("/events",)))
 
 
+def _flown_on(own: dict) -> str:
+    """"Linux-... Python 3.11.7" from the record's platform and python, or "" (older logs have neither)."""
+    python = own.get("python")
+    return " ".join(filter(None, (own.get("platform"), python and f"Python {python}")))
+
+
 def summarize(log: FlightLog) -> dict:
     start_ns = log.start_ns or 0
     end_ns = log.end_ns or 0
@@ -50,7 +56,7 @@ def summarize(log: FlightLog) -> dict:
         "created_utc": own.get("created_utc", ""),
         "time_base": own.get("time_base", ""),
         "command_line": own.get("command_line", ""),
-        "flown_on": " ".join(x for x in (own.get("platform", ""), own.get("python", "") and "Python " + own["python"]) if x),
+        "flown_on": _flown_on(own),
         "extra": {k: v for k, v in own.items() if k not in _OWN_KEYS},
         "raw_mavlink": raw_capture(log),
         "start_time_s": start_ns / 1e9,
