@@ -6,9 +6,9 @@ state update is the exact solution of the linear ODE over one period, so the dis
 error of its own: unlike forward Euler it is stable for any wn T and has no extra sample of lag.
 
 The matrix exponential is ``fcstack.control.matrix.expm``, plain Python floats in a fixed order of
-operations, not ``scipy.linalg.expm``: that one multiplies through the BLAS, whose kernels differ by CPU type in the
-last bits, and those bits reach every motor command. Plain IEEE double operations give the same
-coefficients on every machine, so a log replays exactly on a computer of another kind.
+operations, not ``scipy.linalg.expm``: that one multiplies through the BLAS, whose kernels differ by
+CPU type in the last bits, and those bits reach every motor command. Plain IEEE double operations
+give the same coefficients on every machine, so a log replays exactly on a computer of another kind.
 """
 
 from __future__ import annotations
