@@ -295,9 +295,10 @@ def _spread(xs: list[float], digits: int = 3) -> dict:
             "runs": [round(x, digits) for x in xs]}
 
 
-def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
+def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep_pairs: int | None = None) -> dict:
     """Flights with and without a log, alternated in ``pairs`` (lockstep, then real time; and real time with
     a ground station attached) so that load changes hit them alike; medians, and the spread over the pairs.
+    ``lockstep_pairs`` (default ``pairs``): more lockstep pairs, which are short and scatter most.
 
     On a machine whose cores are all busy the lockstep factor follows the CPU time a simulated second
     takes (both processes), not the logging's place in the loop: ``cpu_ratio`` (without / with, per
@@ -305,15 +306,18 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
     res = {}
     plain, logged, sizes, rt_plain, rt_logged, rt_gcs = [], [], [], [], [], []
     load = [round(os.getloadavg()[0], 2)]
+    lockstep_pairs = pairs if lockstep_pairs is None else lockstep_pairs
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(pairs):
-            plain.append(_flight(True, "case-b", duration_s, None))
-            path = Path(tmp) / f"bench-{k}.mcap"
-            logged.append(_flight(True, "case-b", duration_s, path))
-            sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
-            rt_plain.append(_flight(False, "hover", rt_duration_s, None))
-            rt_logged.append(_flight(False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap"))
-            rt_gcs.append(_flight(False, "hover", rt_duration_s, None, with_gcs=True))
+        for k in range(max(pairs, lockstep_pairs)):
+            if k < lockstep_pairs:
+                plain.append(_flight(True, "case-b", duration_s, None))
+                path = Path(tmp) / f"bench-{k}.mcap"
+                logged.append(_flight(True, "case-b", duration_s, path))
+                sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
+            if k < pairs:
+                rt_plain.append(_flight(False, "hover", rt_duration_s, None))
+                rt_logged.append(_flight(False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap"))
+                rt_gcs.append(_flight(False, "hover", rt_duration_s, None, with_gcs=True))
             load.append(round(os.getloadavg()[0], 2))
     factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
     factor_log = [f["sim_time_s"] / f["wall_s"] for f in logged]
@@ -339,16 +343,28 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3) -> dict:
         "log_bytes_per_flight_minute": round(_median(sizes)),
     }
     p50, p50_log = res["lockstep"]["latency_us"]["p50"], res["lockstep_logged"]["latency_us"]["p50"]
+
+    def cycle(flights: list[dict]) -> dict:
+        """A lockstep period as the companion sees it: its answer (sample in -> command out), then the wait
+        for the next sample (the SITL's turn, the two hops, and whatever the loop was doing when it came)."""
+        timed = [f for f in flights if "interval_us" in f]  # (a flight that failed at once has no period)
+        if not timed:
+            return {}
+        answer = [f["latency_us"]["mean"] for f in timed]
+        wait = [f["interval_us"]["mean"] - f["latency_us"]["mean"] for f in timed]
+        return {"answer": round(_median(answer), 1), "wait": round(_median(wait), 1)}
+
     res["logging_overhead"] = {
         "latency_p50_added_us": round(p50_log - p50, 1),
         "fraction_of_250hz_period_p50": round((p50_log - p50) / 4000.0, 4),
         "real_time_factor_ratio": round(_median(ratios), 3),  # lockstep, with / without logging
         "real_time_factor_ratios": _spread(ratios),
+        "lockstep_cycle_us": {"without": cycle(plain), "with": cycle(logged)},
         "cpu_ratio": _spread(cpu_ratios),  # lockstep CPU time per simulated second, without / with
         "real_time_latency_p99_us": {"without": round(_median(p99), 1), "with": round(_median(p99_log), 1)},
         "real_time_latency_p99_ratio": round(_median(p99_ratios), 3),
         "real_time_latency_p99_ratios": _spread(p99_ratios),
-        "pairs": pairs, "load_average_1min": load,
+        "pairs": pairs, "lockstep_pairs": lockstep_pairs, "load_average_1min": load,
     }
     gcs_link = next(iter(rt_gcs[0]["gcs"].values()))
     p99_gcs = [f["latency_us"]["p99"] for f in rt_gcs]
@@ -441,7 +457,7 @@ def run_bench(quick: bool = False, soak_s: float = 0.0, only: str | None = None)
     out["log_cost_per_sample"] = bench_log_step(1000 if quick else 5000)
     out["gcs_cost"] = bench_gcs_work(10.0 if quick else 60.0)
     out["in_process_case_b"] = bench_in_process(5.0 if quick else 20.0)
-    out.update(bench_loop(5.0 if quick else 20.0, 3.0 if quick else 10.0, 1 if quick else 5))
+    out.update(bench_loop(5.0 if quick else 20.0, 3.0 if quick else 10.0, 1 if quick else 5, 1 if quick else 11))
     out["lockstep_busy_machine"] = bench_lockstep_with_hog(5.0 if quick else 20.0)
     if soak_s > 0:
         out["memory_soak"] = bench_memory(soak_s)

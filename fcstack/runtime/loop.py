@@ -8,6 +8,7 @@ out and the sample inter-arrival times.
 from __future__ import annotations
 
 import gc
+import math
 import time
 from typing import Protocol
 
@@ -70,7 +71,10 @@ def timing_summary(stats: LoopStats, period_s: float | None) -> dict:
     lat = stats.latency_s
     n = len(lat)
     out = {"latency_us": {"p50": lat.percentile(50) * 1e6, "p99": lat.percentile(99) * 1e6,
+                          "mean": math.fsum(lat.values) / n * 1e6 if n else float("nan"),
                           "max": lat.max * 1e6 if n else float("nan"), "n": n}}
+    if len(stats.interval_s) > 1:  # in lockstep, one whole turn of the two ends: the answer, then the wait
+        out["interval_us"] = {"mean": math.fsum(stats.interval_s.values) / len(stats.interval_s) * 1e6}
     if period_s and len(stats.interval_s) > 1:
         jit = [abs(x - period_s) * 1e6 for x in stats.interval_s.values]
         out["period_jitter_us"] = {"p50": percentile(jit, 50), "p99": percentile(jit, 99), "max": max(jit)}

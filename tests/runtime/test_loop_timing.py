@@ -12,7 +12,7 @@ from fcstack.control.tlc import TlcController
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.runtime.companion import Companion
-from fcstack.runtime.loop import Spin
+from fcstack.runtime.loop import LoopStats, Spin, timing_summary
 from fcstack.trajectory import make_reference
 
 
@@ -67,3 +67,20 @@ def test_the_spin_gives_way_when_the_answer_keeps_missing_and_comes_back_when_it
     spin.result(True)
     assert spin.budget_s() == 0.002
     assert Spin(0.0).budget_s() == 0.0
+
+
+def test_timing_summary_splits_a_period_into_the_answer_and_the_wait():
+    """The loop's figures of a lockstep period: the mean answer and the mean interval between samples, of
+    which the wait is the rest (``fcstack bench``'s ``lockstep_cycle_us``)."""
+    stats = LoopStats()
+    t = 0.0
+    for k in range(200):
+        answer = 60e-6 + 20e-6 * (k % 2)  # 60 and 80 us alternately
+        stats.answered(t, answer)
+        t += answer + 90e-6  # then 90 us before the next sample
+    s = timing_summary(stats, None)
+    assert abs(s["latency_us"]["mean"] - 70.0) < 1e-6 and s["latency_us"]["n"] == 200
+    # 199 intervals, from each sample to the next: 100 of 60 + 90 us and 99 of 80 + 90 us
+    assert abs(s["interval_us"]["mean"] - (100 * 150.0 + 99 * 170.0) / 199) < 1e-6
+    assert "period_jitter_us" not in s  # only with a period (real time)
+    assert "interval_us" not in timing_summary(LoopStats(), None)
