@@ -20,12 +20,21 @@ import math
 import select
 import time
 from collections import deque
+from typing import Protocol, runtime_checkable
 
 from fcstack.core.stats import Window, percentile
 from firmware_bridge.contract import UART_BITS_PER_BYTE
 from firmware_bridge.line import SerialLine
 
 _INF = math.inf
+
+
+@runtime_checkable
+class CountsUnread(Protocol):
+    """A board end that loses what the companion does not read, and counts it (``PtyLink``)."""
+
+    bytes_unread: int  # bytes lost because the reader's buffer was full
+    writes_cut: int  # writes that lost their tail
 
 
 class _Direction:
@@ -209,8 +218,7 @@ class PacedLink:
             "up": self.up.summary(elapsed, self.capacity_bytes_s),
             "stalls": self.stalls,
         }
-        unread = getattr(self.inner, "bytes_unread", None)
-        if unread is not None:
-            out["bytes_unread"] = unread
+        if isinstance(self.inner, CountsUnread):
+            out["bytes_unread"] = self.inner.bytes_unread
             out["writes_cut"] = self.inner.writes_cut
         return out
