@@ -260,7 +260,7 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None, 
         # As `fcstack fly` flies: the autopilot in its scripted mode, with or without a ground station.
         autopilot = make_autopilot(vehicle, gains, sc.control_hz, origin_from_text(DEFAULT_ORIGIN_TEXT), reference,
                                    duration_s)
-        cpu0 = time.process_time()
+        cpu0, fly0 = time.process_time(), time.monotonic()
         out = fly(link, ctrl, reference, duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
@@ -270,9 +270,10 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None, 
         if gcs_proc is not None:
             gcs_proc.kill()
             gcs_proc.communicate(timeout=10)
-        # Wall time of the flight itself: from the arm to the end, not the start-up before it.
+        # Wall time of the flight itself: from the arm until the log is whole (what the writer left for its
+        # close counts: a flight is over when its log is), not the start-up before the arm.
         ev = {e["kind"]: e["t_wall_s"] for e in out["events"]}
-        out["wall_s"] = (out["events"][-1]["t_wall_s"] - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
+        out["wall_s"] = (time.monotonic() - fly0 - ev["arm"]) if "arm" in ev else time.monotonic() - t_start
         out["companion_cpu_s"] = time.process_time() - cpu0  # the loop and the log writer's thread
         children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc.communicate(timeout=30)
@@ -297,7 +298,9 @@ def _spread(xs: list[float], digits: int = 3) -> dict:
 
 def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep_pairs: int | None = None) -> dict:
     """Flights with and without a log, alternated in ``pairs`` (lockstep, then real time; and real time with
-    a ground station attached) so that load changes hit them alike; medians, and the spread over the pairs.
+    a ground station attached; every other pair with its logged flight first) so that load changes hit
+    them alike; medians, and the spread over the pairs. A lockstep flight's wall time runs from the arm
+    until its log is closed: what the writer had left then counts.
     ``lockstep_pairs`` (default ``pairs``): more lockstep pairs, which are short and scatter most.
 
     On a machine whose cores are all busy the lockstep factor follows the CPU time a simulated second
@@ -309,14 +312,23 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep
     lockstep_pairs = pairs if lockstep_pairs is None else lockstep_pairs
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(max(pairs, lockstep_pairs)):
+            # Every other pair flies the logged flight first, so a machine speeding up or slowing down
+            # through a run favours neither side.
+            first = (True, False) if k % 2 else (False, True)
             if k < lockstep_pairs:
-                plain.append(_flight(True, "case-b", duration_s, None))
                 path = Path(tmp) / f"bench-{k}.mcap"
-                logged.append(_flight(True, "case-b", duration_s, path))
-                sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
+                for with_log in first:
+                    if with_log:
+                        logged.append(_flight(True, "case-b", duration_s, path))
+                        sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
+                    else:
+                        plain.append(_flight(True, "case-b", duration_s, None))
             if k < pairs:
-                rt_plain.append(_flight(False, "hover", rt_duration_s, None))
-                rt_logged.append(_flight(False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap"))
+                for with_log in first:
+                    if with_log:
+                        rt_logged.append(_flight(False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap"))
+                    else:
+                        rt_plain.append(_flight(False, "hover", rt_duration_s, None))
                 rt_gcs.append(_flight(False, "hover", rt_duration_s, None, with_gcs=True))
             load.append(round(os.getloadavg()[0], 2))
     factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
