@@ -1,11 +1,18 @@
 """Replay reproduces a logged run exactly with the logged configuration, and shows a what-if otherwise."""
 
+import math
+import platform
+
 import pytest
 
+import fcstack.control.feedforward
+import fcstack.control.position
+import fcstack.core.quat
+import fcstack.replay
 from fcstack.app.caselog import CaseLogs
 from fcstack.config import load_gains, load_scenario, load_vehicle
 from fcstack.logs import LogError
-from fcstack.replay import replay
+from fcstack.replay import PLATFORM_NOTE, format_replay, replay
 from fcstack.sim.cases import run_case
 
 
@@ -29,6 +36,44 @@ def test_replay_with_logged_configuration_is_exact(case_b_log):
     assert r["complete"]
     assert r["samples"] == r["compared"] == len(result.commands)
     assert r["max_abs_diff_rad_s"] == 0.0
+    assert r["flown_on"] == r["replayed_on"] == f"{platform.platform()} Python {platform.python_version()}"
+    assert "flown on" not in format_replay(r)  # nothing to explain
+
+
+class _OtherLibm:
+    """The math module as another C library might round it: sin, cos and atan2 one ulp up for every
+    argument whose last mantissa bit is set (about half the calls; musl and glibc differ in 3-19 %)."""
+
+    def __getattr__(self, name):
+        return getattr(math, name)
+
+    @staticmethod
+    def _nudge(x, y):
+        return math.nextafter(y, math.inf) if math.frexp(x)[0] * 2**53 % 2 else y
+
+    def sin(self, x):
+        return self._nudge(x, math.sin(x))
+
+    def cos(self, x):
+        return self._nudge(x, math.cos(x))
+
+    def atan2(self, y, x):
+        return self._nudge(y, math.atan2(y, x))
+
+
+def test_a_math_library_one_ulp_apart_differs_in_the_last_bits_and_the_replay_says_where_it_was_flown(
+        case_b_log, monkeypatch):
+    path, _ = case_b_log
+    for module in (fcstack.control.position, fcstack.control.feedforward, fcstack.core.quat):
+        monkeypatch.setattr(module, "math", _OtherLibm())
+    monkeypatch.setattr(fcstack.replay, "this_platform", lambda: "Linux-6.6-aarch64-with-musl Python 3.11.9")
+    r = replay(path)
+    assert 0.0 < r["max_abs_diff_rad_s"] < 1e-9  # the last bits, against motor speeds of about 500 rad/s
+    assert r["as_logged"]
+    text = format_replay(r)
+    assert f"flown on    {platform.platform()}" in text
+    assert "replayed on Linux-6.6-aarch64-with-musl" in text
+    assert PLATFORM_NOTE in text
 
 
 def test_what_if_traditional_differs_and_is_written(case_b_log, tmp_path):

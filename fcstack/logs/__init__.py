@@ -5,8 +5,8 @@ Write: ``FlightLogWriter(path, metadata, attachments, time_base=...)`` then ``wr
 """
 
 from fcstack.logs.errors import LogError
-from fcstack.logs.info import format_info, log_info
-from fcstack.logs.metadata import params_metadata
+from fcstack.logs.info import flown_on, format_info, log_info
+from fcstack.logs.metadata import params_metadata, this_platform
 from fcstack.logs.paths import default_log_path
 from fcstack.logs.reader import FlightLog, LogRecord, RawFrame, read_log
 from fcstack.logs.schema import TIME_BASE_LOCKSTEP, TIME_BASE_REAL_TIME
@@ -22,8 +22,10 @@ __all__ = [
     "LogStats",
     "RawFrame",
     "default_log_path",
+    "flown_on",
     "format_info",
     "log_info",
     "params_metadata",
     "read_log",
+    "this_platform",
 ]

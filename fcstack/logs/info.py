@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from fcstack.logs.metadata import platform_line
 from fcstack.logs.reader import FlightLog, read_log
 from fcstack.logs.schema import (
     CHANNELS,
@@ -29,10 +30,9 @@ def log_info(path: str | Path) -> dict:
     return summarize(read_log(path, topics=("/events",)))
 
 
-def _flown_on(own: dict) -> str:
-    """"Linux-... Python 3.11.7" from the record's platform and python, or "" (older logs have neither)."""
-    python = own.get("python")
-    return " ".join(filter(None, (own.get("platform"), python and f"Python {python}")))
+def flown_on(own: dict) -> str:
+    """Where a log was flown, from its ``fcstack`` record (``platform_line``)."""
+    return platform_line(own.get("platform"), own.get("python"))
 
 
 def summarize(log: FlightLog) -> dict:
@@ -56,7 +56,7 @@ def summarize(log: FlightLog) -> dict:
         "created_utc": own.get("created_utc", ""),
         "time_base": own.get("time_base", ""),
         "command_line": own.get("command_line", ""),
-        "flown_on": _flown_on(own),
+        "flown_on": flown_on(own),
         "extra": {k: v for k, v in own.items() if k not in _OWN_KEYS},
         "raw_mavlink": raw_capture(log),
         "start_time_s": start_ns / 1e9,

@@ -50,6 +50,17 @@ def stringify(metadata: Mapping[str, Mapping[str, object]]) -> dict[str, dict[st
     return out
 
 
+def platform_line(platform_text: str | None, python: str | None) -> str:
+    """"Linux-...-x86_64-with-glibc2.36 Python 3.11.7": where a log was flown, from its record's
+    ``platform`` and ``python`` ("" for older logs, which have neither)."""
+    return " ".join(filter(None, (platform_text, python and f"Python {python}")))
+
+
+def this_platform() -> str:
+    """``platform_line`` of the machine this runs on."""
+    return platform_line(platform.platform(), platform.python_version())
+
+
 def fcstack_record(
     given: Mapping[str, str], time_base: str | None, command_line: str | None
 ) -> dict[str, str]:
