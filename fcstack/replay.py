@@ -174,6 +174,13 @@ def replay(path, gains_path=None, structure=None, out_path=None) -> dict:
     return out
 
 
+# Measured: with musl's sin, cos and atan2 in the controller instead of glibc's (one ulp apart in about
+# 3 % of its sin and cos calls and 19 % of its atan2 calls), a 100 s demo log flown with glibc replays
+# to within 4.8e-12 rad/s.
+PLATFORM_NOTE = ("another C library, CPU type or Python may round sin, cos or atan2 differently in the last bit: "
+                 "differences of about 1e-12 rad/s are that, larger ones are not")
+
+
 def format_replay(d: dict) -> str:
     lines = [f"replay of {d['log']} ({'complete' if d['complete'] else 'cut short'})",
              f"  samples replayed: {d['samples']}, compared with logged commands: {d['compared']}",
@@ -184,14 +191,6 @@ def format_replay(d: dict) -> str:
         lines.append(f"  replayed commands written to {d['written']}")
     flown, here = d.get("flown_on", ""), d.get("replayed_on", "")
     if d["max_abs_diff_rad_s"] > 0.0 and d.get("as_logged") and flown and flown != here:
-        # The usual cause of a difference with the logged configuration: see PLATFORM_NOTE.
+        # The usual cause of a difference with the logged configuration.
         lines += [f"  flown on    {flown}", f"  replayed on {here}", f"  {PLATFORM_NOTE}"]
     return "\n".join(lines)
-
-
-# Measured: with musl's sin, cos and atan2 in the controller instead of glibc's (one ulp apart in about
-# 3 % of its sin and cos calls and 19 % of its atan2 calls), a 100 s demo log flown with glibc replays
-# to within 4.8e-12 rad/s.
-PLATFORM_NOTE = ("another C library, CPU type or Python may round sin, cos or atan2 differently in the last bit: "
-                 "differences of about 1e-12 rad/s are that, larger ones are not")
-

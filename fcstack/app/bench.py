@@ -296,6 +296,12 @@ def _spread(xs: list[float], digits: int = 3) -> dict:
             "runs": [round(x, digits) for x in xs]}
 
 
+def _pair(logged_first: bool, lockstep: bool, scenario: str, duration_s: float, path: Path) -> tuple[dict, dict]:
+    """A flight without a log and one logged to ``path``, flown in the order given: (without, with)."""
+    flown = {log: _flight(lockstep, scenario, duration_s, log) for log in ((path, None) if logged_first else (None, path))}
+    return flown[None], flown[path]
+
+
 def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep_pairs: int | None = None) -> dict:
     """Flights with and without a log, alternated in ``pairs`` (lockstep, then real time; and real time with
     a ground station attached; every other pair with its logged flight first) so that load changes hit
@@ -314,21 +320,17 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep
         for k in range(max(pairs, lockstep_pairs)):
             # Every other pair flies the logged flight first, so a machine speeding up or slowing down
             # through a run favours neither side.
-            first = (True, False) if k % 2 else (False, True)
+            logged_first = k % 2 == 1
             if k < lockstep_pairs:
                 path = Path(tmp) / f"bench-{k}.mcap"
-                for with_log in first:
-                    if with_log:
-                        logged.append(_flight(True, "case-b", duration_s, path))
-                        sizes.append(path.stat().st_size / max(1e-9, logged[-1]["sim_time_s"]) * 60.0)
-                    else:
-                        plain.append(_flight(True, "case-b", duration_s, None))
+                without, with_log = _pair(logged_first, True, "case-b", duration_s, path)
+                plain.append(without)
+                logged.append(with_log)
+                sizes.append(path.stat().st_size / max(1e-9, with_log["sim_time_s"]) * 60.0)
             if k < pairs:
-                for with_log in first:
-                    if with_log:
-                        rt_logged.append(_flight(False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap"))
-                    else:
-                        rt_plain.append(_flight(False, "hover", rt_duration_s, None))
+                without, with_log = _pair(logged_first, False, "hover", rt_duration_s, Path(tmp) / f"bench-rt-{k}.mcap")
+                rt_plain.append(without)
+                rt_logged.append(with_log)
                 rt_gcs.append(_flight(False, "hover", rt_duration_s, None, with_gcs=True))
             load.append(round(os.getloadavg()[0], 2))
     factor = [f["sim_time_s"] / f["wall_s"] for f in plain]
