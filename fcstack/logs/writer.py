@@ -554,7 +554,7 @@ class FlightLogWriter:
             raise ValueError("a measured speed needs its index, rpm and omega_rad_s")
         try:  # what packing the round would refuse (a type, a range) is refused here, alone
             _RPM_ROW.pack(*values)
-        except struct.error as exc:
+        except (struct.error, OverflowError) as exc:
             raise ValueError(f"a measured speed: {exc}") from None
         if self._rpms and not 0 <= log_time_ns - self._rpms[0][0] < _U32:
             self._put_rpms()  # offsets are fixed32 from the round's first reading

@@ -7,6 +7,8 @@ import random
 import struct
 
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from fcstack.core.wire import BOARD, COMPANION
@@ -101,6 +103,33 @@ def test_rotor_speeds_go_a_round_a_message_and_read_back_one_record_a_reading(tm
     with open(tmp_path / "r.mcap", "rb") as f:
         messages = [m for _, c, m in make_reader(f).iter_messages() if c.topic == "/motor_rpm"]
     assert len(messages) == 6  # five rounds and the cut one
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(-1, 2**32), st.floats(width=64) | st.just(1e39), st.floats(width=32),
+                          st.integers(-5, 2**32 + 5)), min_size=1, max_size=9))
+@example([(0, 1e39, 1.0, 0), (1, 4700.0, 492.0, 0)])
+def test_readings_as_the_companion_queues_them_are_written_as_mappings_are(tmp_path_factory, readings):
+    """Readings queued as tuples (the companion's short path) give the bytes, and refuse what, the mappings'
+    path does; a speed too large for float32 is one encode error, not a failed log."""
+    tmp = tmp_path_factory.mktemp("rounds")
+    written = {}
+    for form in ("tuple", "mapping"):
+        with FlightLogWriter(tmp / f"{form}.mcap", time_base=TIME_BASE_LOCKSTEP) as w:
+            w._idle_at = float("inf")  # the loop's idle time drains it, as in a flight, not the writer thread
+            for index, rpm, omega, offset in readings:
+                t = 1_000_000_000 + offset
+                w.write("/motor_rpm", t, (index, rpm, omega) if form == "tuple"
+                        else {"index": index, "rpm": rpm, "omega_rad_s": omega})
+            while w.idle_work():
+                pass
+        stats = w.close()
+        assert stats.complete and stats.dropped == 0
+        with open(tmp / f"{form}.mcap", "rb") as f:
+            written[form] = ([(m.log_time, m.data) for _, c, m in make_reader(f).iter_messages() if c.topic == "/motor_rpm"],
+                             stats.encode_errors)
+    assert written["tuple"] == written["mapping"]
+    assert written["tuple"][1] >= sum(1 for index, rpm, _, _ in readings if 0 <= index < 2**32 and abs(rpm) > 3.5e38)
 
 
 def test_a_datagram_the_link_delivered_whole_is_counted_without_a_second_check(tmp_path):
