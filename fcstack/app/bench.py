@@ -31,6 +31,7 @@ from fcstack.core.types import NavSample, Reference
 from fcstack.core.wire import BOARD, COMPANION
 from fcstack.link.codec import MavlinkCodec
 from fcstack.logs import TIME_BASE_LOCKSTEP, FlightLogWriter
+from fcstack.runtime.loop import LoopStats
 from fcstack.runtime.record import Recorder
 from fcstack.sim.run import run_scenario, wire_sample
 from fcstack.trajectory import make_reference
@@ -260,13 +261,15 @@ def _flight(lockstep: bool, scenario: str, duration_s: float, log: Path | None, 
         # As `fcstack fly` flies: the autopilot in its scripted mode, with or without a ground station.
         autopilot = make_autopilot(vehicle, gains, sc.control_hz, origin_from_text(DEFAULT_ORIGIN_TEXT), reference,
                                    duration_s)
+        stats = LoopStats()
         cpu0, fly0 = time.process_time(), time.monotonic()
         out = fly(link, ctrl, reference, duration_s, vehicle, None,
                   {"vehicle.toml": vehicle.source_text, "gains.toml": gains.source_text},
                   {"control_hz": sc.control_hz, "mode": "position", "structure": ctrl.structure,
                    "attitude_law": "quaternion", "trajectory": sc.trajectory.kind},
                   connect=connect, lockstep=None, wait_s=20.0, log=str(log) if log else None, no_log=log is None,
-                  gcs=gcs, autopilot=autopilot)
+                  gcs=gcs, autopilot=autopilot, stats=stats)
+        out["latency_samples_s"] = stats.latency_s.values  # pooled over a run's flights (bench_loop), not reported
         if gcs_proc is not None:
             gcs_proc.kill()
             gcs_proc.communicate(timeout=10)
@@ -296,6 +299,13 @@ def _spread(xs: list[float], digits: int = 3) -> dict:
             "runs": [round(x, digits) for x in xs]}
 
 
+def _pooled_p99_us(flights: list[dict]) -> float:
+    """The p99 of every answer of ``flights`` together, in µs. A 10 s flight's own p99 is its 25th-worst
+    answer, which a few stalls of the host move by a third between flights alike; over a run's flights of
+    each kind, flown alternately, it is the 125th worst of 12 500 and holds from run to run."""
+    return percentile([x for f in flights for x in f["latency_samples_s"]], 99) * 1e6
+
+
 def _pair(logged_first: bool, lockstep: bool, scenario: str, duration_s: float, path: Path) -> tuple[dict, dict]:
     """A flight without a log and one logged to ``path``, flown in the order given: (without, with)."""
     flown = {log: _flight(lockstep, scenario, duration_s, log) for log in ((path, None) if logged_first else (None, path))}
@@ -306,7 +316,8 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep
     """Flights with and without a log, alternated in ``pairs`` (lockstep, then real time; and real time with
     a ground station attached; every other pair with its logged flight first) so that load changes hit
     them alike; medians, and the spread over the pairs. A lockstep flight's wall time runs from the arm
-    until its log is closed: what the writer had left then counts.
+    until its log is closed: what the writer had left then counts. The real-time p99s, with and without,
+    are each over all answers of that kind of flight (``_pooled_p99_us``); each pair's ratio gives the scatter.
     ``lockstep_pairs`` (default ``pairs``): more lockstep pairs, which are short and scatter most.
 
     On a machine whose cores are all busy the lockstep factor follows the CPU time a simulated second
@@ -344,6 +355,8 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep
     p99 = [f["latency_us"]["p99"] for f in rt_plain]
     p99_log = [f["latency_us"]["p99"] for f in rt_logged]
     p99_ratios = [b / a for a, b in zip(p99, p99_log)]
+    pooled = {name: _pooled_p99_us(flights) for name, flights in
+              (("without", rt_plain), ("with", rt_logged), ("gcs", rt_gcs))}
     res["lockstep"] = {
         "sim_s": plain[0]["sim_time_s"], "wall_s": round(_median([f["wall_s"] for f in plain]), 3),
         "real_time_factor": round(_median(factor), 2), "real_time_factors": [round(x, 2) for x in factor],
@@ -375,17 +388,17 @@ def bench_loop(duration_s: float, rt_duration_s: float, pairs: int = 3, lockstep
         "real_time_factor_ratios": _spread(ratios),
         "lockstep_cycle_us": {"without": cycle(plain), "with": cycle(logged)},
         "cpu_ratio": _spread(cpu_ratios),  # lockstep CPU time per simulated second, without / with
-        "real_time_latency_p99_us": {"without": round(_median(p99), 1), "with": round(_median(p99_log), 1)},
-        "real_time_latency_p99_ratio": round(_median(p99_ratios), 3),
-        "real_time_latency_p99_ratios": _spread(p99_ratios),
+        "real_time_latency_p99_us": {"without": round(pooled["without"], 1), "with": round(pooled["with"], 1)},
+        "real_time_latency_p99_ratio": round(pooled["with"] / pooled["without"], 3),
+        "real_time_latency_p99_ratios": _spread(p99_ratios),  # each pair's own flights, for the scatter
         "pairs": pairs, "lockstep_pairs": lockstep_pairs, "load_average_1min": load,
     }
     gcs_link = next(iter(rt_gcs[0]["gcs"].values()))
     p99_gcs = [f["latency_us"]["p99"] for f in rt_gcs]
     res["ground_station_overhead"] = {
-        "real_time_latency_p99_us": {"without": round(_median(p99), 1), "with": round(_median(p99_gcs), 1),
+        "real_time_latency_p99_us": {"without": round(pooled["without"], 1), "with": round(pooled["gcs"], 1),
                                      "pairs": [[round(a, 1), round(b, 1)] for a, b in zip(p99, p99_gcs)]},
-        "real_time_latency_p99_ratio": round(_median([b / a for a, b in zip(p99, p99_gcs)]), 3),
+        "real_time_latency_p99_ratio": round(pooled["gcs"] / pooled["without"], 3),
         "real_time_latency_p50_us": {"without": round(_median([f["latency_us"]["p50"] for f in rt_plain]), 1),
                                      "with": round(_median([f["latency_us"]["p50"] for f in rt_gcs]), 1)},
         "telemetry_messages_per_s": round(gcs_link["frames_sent"] / max(1e-9, rt_gcs[0]["sim_time_s"]), 1),

@@ -192,13 +192,14 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         signing: MavlinkSigning | None, attachments: dict, config: dict, *, connect: str, lockstep: bool | None,
         wait_s: float, log: str | None, no_log: bool, log_raw: bool = False, progress: Progress = no_progress,
         foxglove: str | None = None, status: Progress | None = None, gcs: list | None = None,
-        autopilot: Autopilot | None = None) -> dict:
+        autopilot: Autopilot | None = None, stats: LoopStats | None = None) -> dict:
     """Fly ``reference`` over an open ``link`` until done; the summary. Closes the link (and the ``gcs`` links).
 
     ``foxglove``: a live view's address; ``status``: where the status line goes (None: no status line);
     ``autopilot``: the vehicle as ground stations see it (``make_autopilot``; None: the scripted flight
     alone, no ground station); ``gcs``: open ground-station links, (name, transport, signing) each;
-    ``log_raw``: the 250 Hz stream's raw MAVLink frames in the log too."""
+    ``log_raw``: the 250 Hz stream's raw MAVLink frames in the log too; ``stats``: where the loop keeps its
+    latencies and intervals (a caller's own, to read the samples afterwards; the summary has their statistics)."""
     codec = MavlinkCodec(*COMPANION, signing=signing, peer=BOARD, datagrams=link.datagrams)
     comp = Companion(controller, reference, duration_s, time.monotonic(), vehicle.omega_max_rad_s, codec,
                      lockstep=lockstep, nav_limits=vehicle.nav_limits, autopilot=autopilot)
@@ -207,7 +208,7 @@ def fly(link: Transport, controller: Controller, reference, duration_s: float, v
         stations, view = ground_stations(autopilot, gcs, time.monotonic())
         comp.tap = view  # the board's arrival is already an event for them
     wait_link = IdleWork(link, stations.work, wake=stations.wake) if stations else link
-    stats = LoopStats()
+    stats = stats if stats is not None else LoopStats()
     writer = rec = live = None
     interrupted = False
     t_start = time.monotonic()
