@@ -19,6 +19,8 @@ import select
 from collections import deque
 from collections.abc import Callable
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.transport import LinkError, Transport
@@ -65,6 +67,7 @@ class GcsLink:
         self.queue: deque = deque()
         self.dropped_queue = 0
         self.send_errors = 0
+        self.handler_errors = 0  # messages whose handling raised (answered FAILED, the flight went on)
         self.senders: set[tuple[int, int]] = set()
 
 
@@ -136,9 +139,23 @@ class GroundStations:
             if sender not in link.senders and sender != (OUR_SYSID, OUR_COMPID):
                 link.senders.add(sender)
                 self._event(now, "info", f"ground station {sender[0]}/{sender[1]} on {link.name}")
-            replies = link.ground.receive(msg, now)
+            try:
+                replies = link.ground.receive(msg, now)
+            except Exception as e:  # noqa: BLE001 - one ground-station message must never end a flight
+                replies = self._not_handled(link, msg, sender, now, e)
             for reply in replies:
                 self._send(link, reply)  # answers first, ahead of queued telemetry
+
+    def _not_handled(self, link: GcsLink, msg, sender: tuple[int, int], now: float, exc: Exception) -> list:
+        """A message whose handling failed (a fault of ours): counted, said in the log and to the ground
+        stations, and a command answered MAV_RESULT_FAILED; the flight goes on with what it was doing."""
+        link.handler_errors += 1
+        text = f"{msg.get_type()} from {sender[0]}/{sender[1]} not handled: {type(exc).__name__}: {exc}"
+        self._event(now, "error", f"ground station {link.name}: {text}")
+        self.texts.append((mavlink.MAV_SEVERITY_ERROR, text))
+        if type(msg).id in (mavlink.MAVLINK_MSG_ID_COMMAND_LONG, mavlink.MAVLINK_MSG_ID_COMMAND_INT):
+            return [mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_FAILED, 0, 0, *sender)]
+        return []
 
     def _broadcast(self) -> None:
         """The vehicle's messages (its STATUSTEXT come chunked) and the events' texts, whole in chunks, for
@@ -193,6 +210,7 @@ class GroundStations:
             entry["senders"] = sorted(f"{s}/{k}" for s, k in link.senders)
             entry["dropped_queue"] = link.dropped_queue
             entry["send_errors"] = link.send_errors
+            entry["handler_errors"] = link.handler_errors
             for attr in ("clients_seen", "dropped_no_peer", "dropped_send"):
                 if hasattr(link.transport, attr):
                     entry[attr] = getattr(link.transport, attr)

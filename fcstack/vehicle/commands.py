@@ -20,6 +20,14 @@ LATER = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
 
+def param_int(value: float, lo: int, hi: int) -> int | None:
+    """A command's float parameter that carries a whole number (a message id, a mode): the number, as a C
+    cast truncates it, if it is finite and within ``lo..hi``; else None (the command is refused, not raised on)."""
+    if not (math.isfinite(value) and lo <= value < hi + 1):
+        return None
+    return int(value)
+
+
 def _ack(command: int, result: int, sender):
     return mavlink.MAVLink_command_ack_message(command, result, 0, 0, sender[0], sender[1])
 
@@ -103,13 +111,16 @@ def _rtl(ap, p, frame, now_s: float) -> int:
 
 
 def _mission_start(ap, p, frame, now_s: float) -> int:
-    return _set_mode(ap, Event.MISSION, None, now_s, first=int(p[0]) if math.isfinite(p[0]) else None)
+    return _set_mode(ap, Event.MISSION, None, now_s, first=param_int(p[0], 0, 0xFFFF))
 
 
 def _do_set_mode(ap, p, frame, now_s: float) -> int:
-    if not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+    base, main, sub = (param_int(v, 0, 0xFF) for v in p[:3])
+    if None in (base, main, sub):
+        return _refuse(ap, DENIED, f"set mode refused: base mode {p[0]:g}, custom mode {p[1]:g} and submode "
+                       f"{p[2]:g} must be whole numbers 0..255")
+    if not base & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return _refuse(ap, DENIED, "set mode refused: only custom modes (base mode flag CUSTOM_MODE_ENABLED)")
-    main, sub = int(p[1]), int(p[2])
     custom = (main << 16) | (sub << 24)
     return _set_mode(ap, requested_event(custom), custom, now_s)
 

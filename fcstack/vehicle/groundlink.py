@@ -20,6 +20,8 @@ from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fcstack.vehicle.commands import param_int
+
 M = mavlink
 OUR_SYSID, OUR_COMPID = 1, 1  # MAV_COMP_ID_AUTOPILOT1: what MAVSDK's first_autopilot() and QGroundControl look for
 MAV_TYPE = M.MAV_TYPE_QUADROTOR
@@ -43,6 +45,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 AUTOPILOT_CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                           | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                           | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
+MAX_MSG_ID = 0xFFFFFF  # MAVLink 2's 24-bit message ids
 MAX_RATE_HZ = 50.0  # a link asking for more gets this: telemetry must stay small beside a 250 Hz loop
 # Messages a ground station may ask for once (MAV_CMD_REQUEST_MESSAGE) beside the streamed ones.
 ON_REQUEST = (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,)
@@ -178,17 +181,18 @@ class GroundLink:
     def _link_command(self, msg, sender, now_s: float) -> list | None:
         cmd = msg.command
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return [self._ack(cmd, self.set_interval(int(msg.param1), msg.param2, now_s), sender)]
+            mid = param_int(msg.param1, 0, MAX_MSG_ID)
+            result = M.MAV_RESULT_DENIED if mid is None else self.set_interval(mid, msg.param2, now_s)
+            return [self._ack(cmd, result, sender)]
         if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
-            mid = int(msg.param1)
+            mid = param_int(msg.param1, 0, MAX_MSG_ID)
             if mid not in self._builders:
                 return [self._ack(cmd, M.MAV_RESULT_DENIED, sender)]
             iv = self.interval_s.get(mid)
             us = -1 if iv is None else int(round(iv * 1e6))
             return [self._ack(cmd, M.MAV_RESULT_ACCEPTED, sender), M.MAVLink_message_interval_message(mid, us)]
         if cmd == M.MAV_CMD_REQUEST_MESSAGE:
-            mid = int(msg.param1) if math.isfinite(msg.param1) else -1
-            build = self._builders.get(mid)
+            build = self._builders.get(param_int(msg.param1, 0, MAX_MSG_ID))
             out = build(self._status()) if build is not None else None
             if out is None:
                 return [self._ack(cmd, M.MAV_RESULT_DENIED if build is None else M.MAV_RESULT_TEMPORARILY_REJECTED,

@@ -113,3 +113,35 @@ def test_an_event_reaches_every_ground_station_whole():
     finally:
         for x in (board, gcs, link, glink):
             x.close()
+
+
+class Faulty(Vehicle):
+    def handle(self, msg, sender, now_s):
+        raise ZeroDivisionError("a fault in the vehicle's handler")
+
+
+def test_a_message_whose_handling_fails_is_answered_failed_and_the_flight_goes_on():
+    board, gcs, link, glink, _, _ = rig()
+    vehicle, events = Faulty(), []
+    ground = GroundLink(vehicle, vehicle.status, time.monotonic(), capabilities=0)
+    stations = GroundStations([GcsLink("gcs", glink, ground, None)], vehicle, time.monotonic,
+                              log_event=lambda now, kind, text: events.append((kind, text)))
+    me = MavlinkCodec(255, 190)
+    try:
+        arm = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        gcs.sendto(me.encode(arm), glink.local_address)
+        gcs.sendto(me.encode(M.MAVLink_timesync_message(0, 7)), glink.local_address)
+        time.sleep(0.05)
+        while stations.work():
+            pass
+        got = drain(gcs)
+        acks = [m for m in got if m.get_type() == "COMMAND_ACK"]
+        assert [(a.command, a.result) for a in acks] == [(M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_RESULT_FAILED)]
+        assert any(m.get_type() == "TIMESYNC" and m.ts1 == 7 for m in got)  # the next message is still served
+        said = "".join(m.text for m in got if m.get_type() == "STATUSTEXT")
+        assert "COMMAND_LONG from 255/190 not handled: ZeroDivisionError" in said
+        assert [kind for kind, text in events if "not handled" in text] == ["error"]
+        assert stations.summary()["gcs"]["handler_errors"] == 1
+    finally:
+        for x in (board, gcs, link, glink):
+            x.close()
