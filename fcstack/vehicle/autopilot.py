@@ -33,7 +33,7 @@ from fcstack.vehicle.modes import (
     base_mode,
     next_mode,
 )
-from fcstack.vehicle.setpoint import MotionLimits, SetpointGenerator
+from fcstack.vehicle.setpoint import MotionLimits, PlanError, SetpointGenerator
 from fcstack.vehicle.status import VehicleStatus
 from fcstack.vehicle.text import statustext
 
@@ -162,8 +162,19 @@ class Autopilot:
         if mode is not Mode.GROUND:
             self._failsafes(nav, t_s, now_s)
         self._mode_step(nav, t_s, now_s)
-        ref = self.ref = self.gen.step()
+        try:
+            ref = self.ref = self.gen.step()
+        except PlanError as exc:  # a target it cannot reach within its limits: stop where the reference is
+            self._refuse_target(f"{exc}: holding where the reference is")
+            ref = self.ref = self.gen.step()
         return ref
+
+    def _refuse_target(self, why: str) -> None:
+        self.errors["target_refused"] = self.errors.get("target_refused", 0) + 1
+        self._say(mavlink.MAV_SEVERITY_WARNING, why, "rejected")
+        here = self.gen.reference
+        self._target = ("pos", here.pos_ned_m, self._yaw)
+        self.gen.go_to(here.pos_ned_m, None)
 
     def _mode_step(self, nav: NavSample, t_s: float, now_s: float) -> None:
         mode = self.mode
@@ -305,6 +316,11 @@ class Autopilot:
             self.events.append(("info", f"mode {old.value} -> {new.value}"))
 
     def _go_to(self, pos: Vec3, yaw: float) -> None:
+        limit = self.vehicle.nav_limits.position_m
+        if not all(abs(c) <= limit for c in pos):  # (NaN fails too)
+            self._refuse_target(f"target ({pos[0]:.6g}, {pos[1]:.6g}, {pos[2]:.6g}) m beyond the navigation "
+                                f"limit of {limit:g} m: holding where the reference is")
+            return
         self._target = ("pos", pos, yaw)
         self.gen.go_to(pos, yaw)
 
@@ -375,8 +391,11 @@ class Autopilot:
         if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
             why = f"offboard setpoint in frame {msg.coordinate_frame} ignored: only MAV_FRAME_LOCAL_NED"
         elif pos_ignored == 0 and all(math.isfinite(v) for v in (msg.x, msg.y, msg.z, yaw)):
-            self._set_setpoint(("pos", (msg.x, msg.y, msg.z), yaw), now_s)
-            return
+            limit = self.vehicle.nav_limits.position_m
+            if max(abs(msg.x), abs(msg.y), abs(msg.z)) <= limit:
+                self._set_setpoint(("pos", (msg.x, msg.y, msg.z), yaw), now_s)
+                return
+            why = f"offboard setpoint beyond the navigation limit of {limit:g} m ignored"
         elif pos_ignored == 0x7 and not mask & 0x38 and all(math.isfinite(v) for v in (msg.vx, msg.vy, msg.vz, yaw)):
             self._set_setpoint(("vel", (msg.vx, msg.vy, msg.vz), yaw), now_s)
             return

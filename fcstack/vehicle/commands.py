@@ -143,7 +143,7 @@ def _set_mode(ap, event: Event | None, custom: int | None, now_s: float, first: 
         return _refuse(ap, LATER, f"offboard refused: no setpoint in the last {ap.settings.offboard_timeout_s:g} s "
                        "(stream SET_POSITION_TARGET_LOCAL_NED first)")
     if event is Event.MISSION:
-        if not ap.mission.plan and not ap.mission.pending:
+        if not ap.mission.next_plan:  # (a clear received while a mission flew is kept aside as an empty plan)
             return _refuse(ap, DENIED, "mission refused: no mission uploaded")
         ap.start_mission(now_s, first)
         return ACCEPTED

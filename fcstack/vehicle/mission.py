@@ -216,6 +216,11 @@ class MissionProtocol:
         self.plan, self.pending = plan, None
         return [self._ack(sender, mavlink.MAV_MISSION_ACCEPTED)], "uploaded"
 
+    @property
+    def next_plan(self) -> tuple[MissionItem, ...]:
+        """What a start flies: the plan kept aside while a mission flew (empty if it was a clear), else the plan."""
+        return self.plan if self.pending is None else self.pending
+
     def take_pending(self) -> bool:
         """The operator starts the mission: a plan kept aside replaces the one flown. True if it did."""
         if self.pending is None:

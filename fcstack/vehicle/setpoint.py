@@ -18,12 +18,20 @@ from __future__ import annotations
 
 import math
 
-from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization
+from ruckig import (
+    ControlInterface,
+    InputParameter,
+    OutputParameter,
+    Result,
+    Ruckig,
+    RuckigError,
+    Synchronization,
+)
 
 from fcstack.core.params import MotionLimits
 from fcstack.core.types import Reference, Vec3
 
-__all__ = ["MotionLimits", "SetpointGenerator", "wrap_pi"]
+__all__ = ["MotionLimits", "PlanError", "SetpointGenerator", "wrap_pi"]
 
 _TWO_PI = 2.0 * math.pi
 _VEL_FLOOR = 0.2  # an axis's least share of the speed limit: one it must come back along is not crawled
@@ -88,6 +96,21 @@ def _shares(dx: float, dy: float, floor: float) -> tuple[float, float]:
         fx, fy = max(abs(dx) / n, floor), max(abs(dy) / n, floor)
     s = 1.0 / math.hypot(fx, fy)
     return fx * s, fy * s
+
+
+class PlanError(RuntimeError):
+    """ruckig could not go on with the profile (a target too far for its limits, say): the generator's state
+    is still the last step's, from which a new target can be planned."""
+
+
+def _update(otg: Ruckig, inp: InputParameter, out: OutputParameter, what: str) -> Result:
+    try:
+        res = otg.update(inp, out)
+    except (RuckigError, ValueError) as exc:  # (a result the binding has no name for is a ValueError)
+        raise PlanError(f"setpoint generator: ruckig failed{what}: {exc}".rstrip(": ")) from None
+    if res is not Result.Working and res is not Result.Finished:
+        raise PlanError(f"setpoint generator: ruckig failed{what} ({res})")
+    return res
 
 
 class SetpointGenerator:
@@ -234,9 +257,7 @@ class SetpointGenerator:
         changed = False
         if self._moving:
             out = self._out
-            res = self._otg.update(self._inp, out)
-            if res is not Result.Working and res is not Result.Finished:
-                raise RuntimeError(f"setpoint generator: ruckig failed ({res})")
+            res = _update(self._otg, self._inp, out, "")
             out.pass_to_input(self._inp)
             p, v, a, j = out.new_position, out.new_velocity, out.new_acceleration, out.new_jerk
             self._p, self._v, self._a = (p[0], p[1], p[2]), (v[0], v[1], v[2]), (a[0], a[1], a[2])
@@ -254,9 +275,7 @@ class SetpointGenerator:
             changed = True
         if self._turning:
             yi, yo = self._yaw_inp, self._yaw_out
-            res = self._yaw_otg.update(yi, yo)
-            if res is not Result.Working and res is not Result.Finished:
-                raise RuntimeError(f"setpoint generator: ruckig failed on yaw ({res})")
+            res = _update(self._yaw_otg, yi, yo, " on yaw")
             yo.pass_to_input(yi)
             self._yaw = wrap_pi(yo.new_position[0])
             self._yaw_rate = 0.0 if res is Result.Finished else yo.new_velocity[0]

@@ -9,10 +9,11 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
-from vehicle_helpers import acks, command, make_autopilot, nav_at, ready
+from vehicle_helpers import acks, command, make_autopilot, nav_at, ready, texts
 
 from fcstack.vehicle import params as P
 from fcstack.vehicle.groundlink import AUTOPILOT_CAPABILITIES, GroundLink
+from fcstack.vehicle.setpoint import PlanError
 
 M = mavlink
 NASTY = [0.0, 1.0, -1.0, 0.5, 10.0, 400.0, 1e6, 1e30, -1e30, math.nan, math.inf, -math.inf]
@@ -55,21 +56,43 @@ def _as_received(msg):
     return IN.decode(msg.get_msgbuf())
 
 
+def _setpoint(x: float, y: float, z: float, mask: int = 0b0000111111111000):
+    return M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask, x, y, z,
+                                                           0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def _waypoint(seq: int, north_m: float, east_m: float):
+    return M.MAVLink_mission_item_int_message(1, 1, seq, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                                              0, 0, 0, math.nan, int(north_m * 1e4), int(east_m * 1e4), -5.0, 0)
+
+
 AIRBORNE = [(command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0), 10),
             (command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, math.nan), 1000)]
+STARTS = {
+    "ground": [],
+    "air": AIRBORNE,
+    "offboard": AIRBORNE + [(_setpoint(2.0, 1.0, -5.0), 5), (_setpoint(2.0, 1.0, -5.0), 5),
+                            (command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0), 20)],  # PX4's custom main mode 6
+    "mission": AIRBORNE + [(M.MAVLink_mission_count_message(1, 1, 3, 0), 1), (_waypoint(0, 10, 0), 1),
+                           (_waypoint(1, 10, 10), 1), (_waypoint(2, 0, 10), 1),
+                           (command(M.MAV_CMD_MISSION_START), 200)],
+}
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(messages(), st.integers(0, 60)), min_size=1, max_size=20), st.booleans())
-@example([(command(M.MAV_CMD_DO_SET_MODE, math.nan), 0)], False)  # each of these once raised
-@example([(command(M.MAV_CMD_DO_SET_MODE, 1.0, math.inf, 0.0), 0)], True)
-@example([(command(M.MAV_CMD_SET_MESSAGE_INTERVAL, math.nan, 1e5), 0)], False)
-@example([(command(M.MAV_CMD_GET_MESSAGE_INTERVAL, -math.inf), 0)], False)
-def test_no_message_raises_and_the_reference_stays_finite(sequence, airborne):
+@given(st.lists(st.tuples(messages(), st.integers(0, 60)), min_size=1, max_size=20), st.sampled_from(sorted(STARTS)))
+@example([(command(M.MAV_CMD_DO_SET_MODE, math.nan), 0)], "ground")  # each of these once raised
+@example([(command(M.MAV_CMD_DO_SET_MODE, 1.0, math.inf, 0.0), 0)], "air")
+@example([(command(M.MAV_CMD_SET_MESSAGE_INTERVAL, math.nan, 1e5), 0)], "ground")
+@example([(command(M.MAV_CMD_GET_MESSAGE_INTERVAL, -math.inf), 0)], "ground")
+@example([(M.MAVLink_mission_clear_all_message(1, 1, 0), 0), (command(M.MAV_CMD_MISSION_START), 10)], "mission")
+@example([(_setpoint(0.0, 0.0, 88572008.0, 0), 1)], "offboard")
+@example([(_setpoint(0.0, 0.0, 9000.0, 0), 1)], "offboard")
+def test_no_message_raises_and_the_reference_stays_finite(sequence, start):
     ap = ready(make_autopilot())
     link = GroundLink(ap, ap.status, 0.0, capabilities=AUTOPILOT_CAPABILITIES)
     now = 0.0
-    for msg, steps in (AIRBORNE if airborne else []) + sequence:
+    for msg, steps in STARTS[start] + sequence:
         for reply in link.receive(_as_received(msg), now):
             reply.pack(OUT)
         for _ in range(steps):
@@ -95,3 +118,50 @@ def test_a_number_parameter_that_is_no_whole_number_in_range_is_denied(cmd, para
     ap = ready(make_autopilot())
     link = GroundLink(ap, ap.status, 0.0, capabilities=AUTOPILOT_CAPABILITIES)
     assert acks(link.receive(_as_received(command(cmd, *params)), 0.0)) == [M.MAV_RESULT_DENIED]
+
+
+def _flying(start: str):
+    ap = ready(make_autopilot())
+    link = GroundLink(ap, ap.status, 0.0, capabilities=AUTOPILOT_CAPABILITIES)
+    now = 0.0
+    for msg, steps in STARTS[start]:
+        link.receive(_as_received(msg), now)
+        for _ in range(steps):
+            ap.gcs_heartbeat(now)
+            ap.reference(nav_at(ap.ref.pos_ned_m, ap.ref.vel_ned_m_s) if ap.ref is not None else ap.nav, now, now)
+            now += ap.dt
+    return ap, link, now
+
+
+def test_an_offboard_setpoint_beyond_the_navigation_limit_is_ignored():
+    ap, link, now = _flying("offboard")
+    assert ap.mode.value == "offboard"
+    link.receive(_as_received(_setpoint(0.0, 0.0, 88572008.0)), now)
+    assert ap.errors["offboard_refused"] == 1 and ap._setpoint[1] == (2.0, 1.0, -5.0)
+
+
+def test_a_target_the_generator_cannot_plan_holds_where_the_reference_is():
+    """ruckig refusing the profile (beyond its longest duration, say) stops the reference where it is,
+    says so and counts it, instead of ending the flight."""
+    ap, link, now = _flying("mission")
+    before = ap.ref.pos_ned_m
+    real_step, calls = ap.gen.step, []
+
+    def step_once_failing():
+        calls.append(1)
+        if len(calls) == 1:
+            raise PlanError("setpoint generator: ruckig failed (Result.ErrorTrajectoryDuration)")
+        return real_step()
+
+    ap.gen.step = step_once_failing
+    ref = ap.reference(nav_at(before), now, now)
+    assert all(map(math.isfinite, ref.pos_ned_m)) and math.dist(ref.pos_ned_m, before) < 0.1
+    assert ap.errors["target_refused"] == 1 and ap._target[1] == before
+    assert any("ruckig failed" in t and "holding" in t for t in texts(ap))
+
+
+def test_a_mission_cleared_while_it_flies_is_not_started_again():
+    ap, link, now = _flying("mission")
+    link.receive(_as_received(M.MAVLink_mission_clear_all_message(1, 1, 0)), now)
+    assert acks(link.receive(_as_received(command(M.MAV_CMD_MISSION_START)), now)) == [M.MAV_RESULT_DENIED]
+    assert ap.mode.value == "mission" and len(ap.mission.plan) == 3  # the plan flown goes on
