@@ -174,7 +174,7 @@ class Autopilot:
         self._say(mavlink.MAV_SEVERITY_WARNING, why, "rejected")
         here = self.gen.reference
         self._target = ("pos", here.pos_ned_m, self._yaw)
-        self.gen.go_to(here.pos_ned_m, None)
+        self.gen.go_to(here.pos_ned_m, here.yaw_rad)  # (and the turn, from where it is)
 
     def _mode_step(self, nav: NavSample, t_s: float, now_s: float) -> None:
         mode = self.mode
@@ -315,11 +315,15 @@ class Autopilot:
         if new is not old:
             self.events.append(("info", f"mode {old.value} -> {new.value}"))
 
-    def _go_to(self, pos: Vec3, yaw: float) -> None:
+    def _within_reach(self, pos) -> bool:
+        """Within the navigation limit of the origin on every axis: no target beyond what navigation may report."""
         limit = self.vehicle.nav_limits.position_m
-        if not all(abs(c) <= limit for c in pos):  # (NaN fails too)
+        return all(abs(c) <= limit for c in pos)  # (NaN fails too)
+
+    def _go_to(self, pos: Vec3, yaw: float) -> None:
+        if not self._within_reach(pos):
             self._refuse_target(f"target ({pos[0]:.6g}, {pos[1]:.6g}, {pos[2]:.6g}) m beyond the navigation "
-                                f"limit of {limit:g} m: holding where the reference is")
+                                f"limit of {self.vehicle.nav_limits.position_m:g} m: holding where the reference is")
             return
         self._target = ("pos", pos, yaw)
         self.gen.go_to(pos, yaw)
@@ -391,11 +395,10 @@ class Autopilot:
         if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
             why = f"offboard setpoint in frame {msg.coordinate_frame} ignored: only MAV_FRAME_LOCAL_NED"
         elif pos_ignored == 0 and all(math.isfinite(v) for v in (msg.x, msg.y, msg.z, yaw)):
-            limit = self.vehicle.nav_limits.position_m
-            if max(abs(msg.x), abs(msg.y), abs(msg.z)) <= limit:
+            if self._within_reach((msg.x, msg.y, msg.z)):
                 self._set_setpoint(("pos", (msg.x, msg.y, msg.z), yaw), now_s)
                 return
-            why = f"offboard setpoint beyond the navigation limit of {limit:g} m ignored"
+            why = f"offboard setpoint beyond the navigation limit of {self.vehicle.nav_limits.position_m:g} m ignored"
         elif pos_ignored == 0x7 and not mask & 0x38 and all(math.isfinite(v) for v in (msg.vx, msg.vy, msg.vz, yaw)):
             self._set_setpoint(("vel", (msg.vx, msg.vy, msg.vz), yaw), now_s)
             return
