@@ -172,3 +172,33 @@ def test_bad_input_from_a_plain_ground_station_is_answered_and_changes_nothing(t
     assert rc == 130 and s["vehicle"]["mode"] == "disarmed" and s["vehicle"]["flights"] == 0
     refused = s["vehicle"]["refused"]
     assert refused.get("command_denied", 0) >= 1 and sum(refused.values()) >= 4, refused
+
+
+def test_hostile_values_from_a_ground_station_in_flight_are_refused_and_the_flight_goes_on(tmp_path):
+    """A scripted real-time hover with a plain ground station attached: once airborne it sends DO_SET_MODE
+    with a NaN mode, SET_MESSAGE_INTERVAL with an infinite message id and an offboard setpoint 11 km down.
+    Each of these once raised inside the loop, which then stopped commanding; now the two commands are
+    answered DENIED, the setpoint is ignored with a STATUSTEXT, and the flight runs its whole duration."""
+    port = free_udp_port()
+    m = gcs(f"udpin:127.0.0.1:{port}")
+    try:
+        with Procs() as ps:
+            _, board = ps.sitl(tmp_path, "--scenario", "hover", "--duration", "60")
+            fly = ps.start("fly", "--connect", f"udpout:127.0.0.1:{board}", "--duration", "6",
+                           "--gcs", f"udpout:127.0.0.1:{port}", "--no-log", "--json", "--quiet")
+            collect(m, lambda ms: [h for h in of(ms, "HEARTBEAT") if h.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED],
+                    timeout_s=60)
+            m.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, float("nan"), 0, 0, 0, 0, 0, 0)
+            m.mav.command_long_send(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float("inf"), 1e5, 0, 0, 0, 0, 0)
+            m.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b0000111111111000,
+                                                     0, 0, 11396.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            got = collect(m, lambda ms: len(of(ms, "COMMAND_ACK")) >= 2
+                          and "navigation limit" in "".join(x.text for x in of(ms, "STATUSTEXT")))
+            rc, s = fly.finish(60)
+    finally:
+        m.close()
+    acks = {a.command: a.result for a in of(got, "COMMAND_ACK")}
+    assert acks == {mavlink.MAV_CMD_DO_SET_MODE: mavlink.MAV_RESULT_DENIED,
+                    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: mavlink.MAV_RESULT_DENIED}
+    assert rc == 0 and s["reason"] == "flight of 6 s complete", (rc, s.get("reason"))
+    assert next(iter(s["gcs"].values()))["handler_errors"] == 0
