@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fcstack.link.codec import MavlinkCodec
 from fcstack.link.signing import MavlinkSigning
 from fcstack.transport import LinkError, Transport
+from fcstack.vehicle.commands import command_ack
 from fcstack.vehicle.groundlink import OUR_COMPID, OUR_SYSID, GroundLink, severity_of
 from fcstack.vehicle.text import statustext
 
@@ -154,7 +155,7 @@ class GroundStations:
         self._event(now, "error", f"ground station {link.name}: {text}")
         self.texts.append((mavlink.MAV_SEVERITY_ERROR, text))
         if type(msg).id in (mavlink.MAVLINK_MSG_ID_COMMAND_LONG, mavlink.MAVLINK_MSG_ID_COMMAND_INT):
-            return [mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_FAILED, 0, 0, *sender)]
+            return [command_ack(msg.command, mavlink.MAV_RESULT_FAILED, sender)]
         return []
 
     def _broadcast(self) -> None:

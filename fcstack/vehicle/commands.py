@@ -28,14 +28,15 @@ def param_int(value: float, lo: int, hi: int) -> int | None:
     return int(value)
 
 
-def _ack(command: int, result: int, sender):
+def command_ack(command: int, result: int, sender: tuple[int, int]):
+    """The COMMAND_ACK of ``command`` for its ``sender`` (system, component)."""
     return mavlink.MAVLink_command_ack_message(command, result, 0, 0, sender[0], sender[1])
 
 
 def handle_command(ap, msg, sender: tuple[int, int], now_s: float) -> list:
     if type(msg).id == mavlink.MAVLINK_MSG_ID_SET_MODE:
         result = _set_mode(ap, requested_event(msg.custom_mode), msg.custom_mode, now_s)
-        return [_ack(mavlink.MAV_CMD_DO_SET_MODE, result, sender)]
+        return [command_ack(mavlink.MAV_CMD_DO_SET_MODE, result, sender)]
     cmd = msg.command
     is_int = type(msg).id == mavlink.MAVLINK_MSG_ID_COMMAND_INT
     p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x if is_int else msg.param5,
@@ -43,9 +44,9 @@ def handle_command(ap, msg, sender: tuple[int, int], now_s: float) -> list:
     handler = _HANDLERS.get(cmd)
     if handler is None:
         ap.errors["command_unsupported"] = ap.errors.get("command_unsupported", 0) + 1
-        return [_ack(cmd, UNSUPPORTED, sender)]
+        return [command_ack(cmd, UNSUPPORTED, sender)]
     result = handler(ap, p, msg.frame if is_int else None, now_s)
-    return [_ack(cmd, result, sender)]
+    return [command_ack(cmd, result, sender)]
 
 
 def _refuse(ap, result: int, text: str) -> int:

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcstack.vehicle.commands import param_int
+from fcstack.vehicle.commands import command_ack, param_int
 
 M = mavlink
 OUR_SYSID, OUR_COMPID = 1, 1  # MAV_COMP_ID_AUTOPILOT1: what MAVSDK's first_autopilot() and QGroundControl look for
@@ -161,7 +161,7 @@ class GroundLink:
         if self.vehicle is None:
             if mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
                 self.counters["commands_unsupported"] += 1
-                return [self._ack(msg.command, M.MAV_RESULT_UNSUPPORTED, sender)]
+                return [command_ack(msg.command, M.MAV_RESULT_UNSUPPORTED, sender)]
             return []
         self.counters["to_vehicle"] += 1
         return self.vehicle.handle(msg, sender, now_s)
@@ -174,32 +174,28 @@ class GroundLink:
             reply.target_system, reply.target_component = msg.get_srcSystem(), msg.get_srcComponent()
         return [reply]
 
-    @staticmethod
-    def _ack(command: int, result: int, sender, param2: int = 0) -> Any:
-        return M.MAVLink_command_ack_message(command, result, 0, param2, sender[0], sender[1])
-
     def _link_command(self, msg, sender, now_s: float) -> list | None:
         cmd = msg.command
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             mid = param_int(msg.param1, 0, MAX_MSG_ID)
             result = M.MAV_RESULT_DENIED if mid is None else self.set_interval(mid, msg.param2, now_s)
-            return [self._ack(cmd, result, sender)]
+            return [command_ack(cmd, result, sender)]
         if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
             mid = param_int(msg.param1, 0, MAX_MSG_ID)
             if mid not in self._builders:
-                return [self._ack(cmd, M.MAV_RESULT_DENIED, sender)]
+                return [command_ack(cmd, M.MAV_RESULT_DENIED, sender)]
             iv = self.interval_s.get(mid)
             us = -1 if iv is None else int(round(iv * 1e6))
-            return [self._ack(cmd, M.MAV_RESULT_ACCEPTED, sender), M.MAVLink_message_interval_message(mid, us)]
+            return [command_ack(cmd, M.MAV_RESULT_ACCEPTED, sender), M.MAVLink_message_interval_message(mid, us)]
         if cmd == M.MAV_CMD_REQUEST_MESSAGE:
             build = self._builders.get(param_int(msg.param1, 0, MAX_MSG_ID))
             out = build(self._status()) if build is not None else None
             if out is None:
-                return [self._ack(cmd, M.MAV_RESULT_DENIED if build is None else M.MAV_RESULT_TEMPORARILY_REJECTED,
+                return [command_ack(cmd, M.MAV_RESULT_DENIED if build is None else M.MAV_RESULT_TEMPORARILY_REJECTED,
                                   sender)]
-            return [self._ack(cmd, M.MAV_RESULT_ACCEPTED, sender), out]
+            return [command_ack(cmd, M.MAV_RESULT_ACCEPTED, sender), out]
         if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return [self._ack(cmd, M.MAV_RESULT_ACCEPTED, sender), self._autopilot_version(self._status())]
+            return [command_ack(cmd, M.MAV_RESULT_ACCEPTED, sender), self._autopilot_version(self._status())]
         return None
 
     def set_interval(self, msg_id: int, interval_us: float, now_s: float) -> int:

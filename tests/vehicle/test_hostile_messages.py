@@ -89,10 +89,16 @@ STARTS = {
 @example([(_setpoint(0.0, 0.0, 88572008.0, 0), 1)], "offboard")
 @example([(_setpoint(0.0, 0.0, 9000.0, 0), 1)], "offboard")
 def test_no_message_raises_and_the_reference_stays_finite(sequence, start):
+    _fly(STARTS[start] + sequence)
+
+
+def _fly(sequence):
+    """A vehicle following its reference exactly, each message received and then ``steps`` periods flown;
+    every reference finite and every reply packed. Returns (autopilot, link, time)."""
     ap = ready(make_autopilot())
     link = GroundLink(ap, ap.status, 0.0, capabilities=AUTOPILOT_CAPABILITIES)
     now = 0.0
-    for msg, steps in STARTS[start] + sequence:
+    for msg, steps in sequence:
         for reply in link.receive(_as_received(msg), now):
             reply.pack(OUT)
         for _ in range(steps):
@@ -107,6 +113,7 @@ def test_no_message_raises_and_the_reference_stays_finite(sequence, start):
         for reply in link.due(now) + ap.outbox:
             reply.pack(OUT)
         ap.outbox.clear()
+    return ap, link, now
 
 
 @pytest.mark.parametrize("cmd, params", [
@@ -120,21 +127,8 @@ def test_a_number_parameter_that_is_no_whole_number_in_range_is_denied(cmd, para
     assert acks(link.receive(_as_received(command(cmd, *params)), 0.0)) == [M.MAV_RESULT_DENIED]
 
 
-def _flying(start: str):
-    ap = ready(make_autopilot())
-    link = GroundLink(ap, ap.status, 0.0, capabilities=AUTOPILOT_CAPABILITIES)
-    now = 0.0
-    for msg, steps in STARTS[start]:
-        link.receive(_as_received(msg), now)
-        for _ in range(steps):
-            ap.gcs_heartbeat(now)
-            ap.reference(nav_at(ap.ref.pos_ned_m, ap.ref.vel_ned_m_s) if ap.ref is not None else ap.nav, now, now)
-            now += ap.dt
-    return ap, link, now
-
-
 def test_an_offboard_setpoint_beyond_the_navigation_limit_is_ignored():
-    ap, link, now = _flying("offboard")
+    ap, link, now = _fly(STARTS["offboard"])
     assert ap.mode.value == "offboard"
     link.receive(_as_received(_setpoint(0.0, 0.0, 88572008.0)), now)
     assert ap.errors["offboard_refused"] == 1 and ap._setpoint[1] == (2.0, 1.0, -5.0)
@@ -143,7 +137,7 @@ def test_an_offboard_setpoint_beyond_the_navigation_limit_is_ignored():
 def test_a_target_the_generator_cannot_plan_holds_where_the_reference_is():
     """ruckig refusing the profile (beyond its longest duration, say) stops the reference where it is,
     says so and counts it, instead of ending the flight."""
-    ap, link, now = _flying("mission")
+    ap, link, now = _fly(STARTS["mission"])
     before = ap.ref.pos_ned_m
     real_step, calls = ap.gen.step, []
 
@@ -161,7 +155,7 @@ def test_a_target_the_generator_cannot_plan_holds_where_the_reference_is():
 
 
 def test_a_mission_cleared_while_it_flies_is_not_started_again():
-    ap, link, now = _flying("mission")
+    ap, link, now = _fly(STARTS["mission"])
     link.receive(_as_received(M.MAVLink_mission_clear_all_message(1, 1, 0)), now)
     assert acks(link.receive(_as_received(command(M.MAV_CMD_MISSION_START)), now)) == [M.MAV_RESULT_DENIED]
     assert ap.mode.value == "mission" and len(ap.mission.plan) == 3  # the plan flown goes on
